@@ -1,0 +1,462 @@
+//! Training data for `models/`: single frames sampled over the envelope and whole sequences for
+//! the LSTM, rendered by the same renderer as recordings.
+//!
+//! Layout under the output folder:
+//! ```text
+//! manifest.json                 command, seeds, counts, camera, envelope; written last
+//! singles/labels.csv            one row per frame (columns: LABEL_COLUMNS)
+//! singles/rgb/000000.png        RGB8
+//! singles/depth/000000.npy      float32 H_d × W_d, metres, 0 = no depth
+//! sequences/0000/labels.csv     one row per frame of sequence 0000
+//! sequences/0000/rgb/0000.png
+//! sequences/0000/depth/0000.npy
+//! ```
+//! Labels are in our convention (DESIGN §4: x_C = R x_R + t, q = quaternion of R, the 12-value
+//! head `r11 r21 r31 r12 … r33 tX tY tZ`) plus SPEED-style fields: `q_vbs2tango` is the
+//! quaternion of Rᵀ and `r_Vo2To_vbs` is t. The same seed gives the same files; a folder
+//! without `manifest.json` is incomplete.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::mpsc::sync_channel;
+
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use crate::background::Background;
+use crate::camera::CameraModel;
+use crate::pose::{Pose, envelope_attitude};
+use crate::progress::Progress;
+use crate::render::{DepthModel, Renderer, Scene, SensorModel};
+use crate::rng::{Rng, derive_seed};
+use crate::scenario::{
+    self, DEFAULT_RATE_HZ, LATERAL_X_MAX, LATERAL_Y_MAX, RANGE_MAX_M, RANGE_MIN_M, ScenarioKind,
+    TILT_MAX_DEG, envelope_angles, lighting_for,
+};
+use crate::target;
+
+/// Columns of every `labels.csv`.
+pub const LABEL_COLUMNS: [&str; 37] = [
+    "index",
+    "t_s",
+    "rgb",
+    "depth",
+    "background",
+    "x",
+    "y",
+    "z",
+    "qw",
+    "qx",
+    "qy",
+    "qz",
+    "r11",
+    "r21",
+    "r31",
+    "r12",
+    "r22",
+    "r32",
+    "r13",
+    "r23",
+    "r33",
+    "q_vbs2tango_w",
+    "q_vbs2tango_x",
+    "q_vbs2tango_y",
+    "q_vbs2tango_z",
+    "r_Vo2To_vbs_x",
+    "r_Vo2To_vbs_y",
+    "r_Vo2To_vbs_z",
+    "alpha_deg",
+    "beta_deg",
+    "gamma_deg",
+    "sun_x",
+    "sun_y",
+    "sun_z",
+    "range_m",
+    "depth_valid_fraction",
+    "scenario",
+];
+
+/// What to generate.
+#[derive(Debug, Clone, Serialize)]
+pub struct DatasetSpec {
+    /// Single frames.
+    pub singles: usize,
+    /// Sequences.
+    pub sequences: usize,
+    /// Frames per sequence.
+    pub sequence_length: usize,
+    /// Sequence frame rate, Hz.
+    pub rate_hz: f64,
+    /// Master seed; every frame's seed derives from it.
+    pub seed: u64,
+    /// Fraction of single frames with the Earth behind the target.
+    pub earth_fraction: f64,
+}
+
+impl Default for DatasetSpec {
+    fn default() -> Self {
+        Self {
+            singles: 10_000,
+            sequences: 300,
+            sequence_length: 40,
+            rate_hz: DEFAULT_RATE_HZ,
+            seed: 1,
+            earth_fraction: 0.5,
+        }
+    }
+}
+
+/// Why a dataset could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    /// File system error.
+    #[error("dataset {path}: {message}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        message: String,
+    },
+    /// A complete dataset is already there.
+    #[error("dataset {0} already holds a manifest.json (remove it or pass --force)")]
+    Exists(PathBuf),
+    /// Nothing to do.
+    #[error("dataset: nothing to generate (singles and sequences are both 0)")]
+    Empty,
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
+    DatasetError::Io {
+        path: path.to_owned(),
+        message: e.to_string(),
+    }
+}
+
+/// One frame to render.
+#[derive(Debug, Clone)]
+struct Job {
+    dir: PathBuf,
+    stem: String,
+    index: usize,
+    t_s: f64,
+    pose: Pose,
+    background: Background,
+    sun: Vector3<f64>,
+    seed: u64,
+    frame_index: u64,
+    scenario: &'static str,
+}
+
+/// A single frame drawn uniformly over the envelope (DESIGN §9).
+fn single_job(spec: &DatasetSpec, root: &Path, i: usize) -> Job {
+    let mut rng = Rng::new(derive_seed(spec.seed, 0x51_0000_0000 + i as u64));
+    let z = rng.range(RANGE_MIN_M, RANGE_MAX_M);
+    let x = rng.range(-LATERAL_X_MAX, LATERAL_X_MAX) * z;
+    let y = rng.range(-LATERAL_Y_MAX, LATERAL_Y_MAX) * z;
+    let tilt = TILT_MAX_DEG.to_radians();
+    let r = envelope_attitude(
+        rng.range(0.0, std::f64::consts::TAU),
+        rng.range(-tilt, tilt),
+        rng.range(-tilt, tilt),
+    );
+    let background: Background = if rng.uniform() < spec.earth_fraction {
+        Background::Earth(scenario::random_earth(&mut rng))
+    } else {
+        Background::Black
+    };
+    Job {
+        dir: root.join("singles"),
+        stem: format!("{i:06}"),
+        index: i,
+        t_s: 0.0,
+        pose: Pose::new(r, Vector3::new(x, y, z)),
+        background,
+        sun: scenario::random_sun(&mut rng, &background),
+        seed: rng.next_u64(),
+        frame_index: 0,
+        scenario: "single",
+    }
+}
+
+/// The frames of sequence `j`: the built-in scenarios in turn, each with its own seed.
+fn sequence_jobs(spec: &DatasetSpec, root: &Path, j: usize) -> Vec<Job> {
+    let kind = ScenarioKind::ALL[j % ScenarioKind::ALL.len()];
+    let seed = derive_seed(spec.seed, 0x5E_0000_0000 + j as u64);
+    let mut s = scenario::build(kind, seed, spec.sequence_length, spec.rate_hz);
+    // half the non-Earth scenarios get the Earth too, so both backgrounds are in every kind
+    if matches!(s.background, Background::Black) && (j / ScenarioKind::ALL.len()) % 2 == 1 {
+        let mut rng = Rng::new(seed);
+        s.background = Background::Earth(scenario::random_earth(&mut rng));
+        s.lighting = lighting_for(scenario::random_sun(&mut rng, &s.background), &s.background);
+    }
+    let dir = root.join("sequences").join(format!("{j:04}"));
+    s.trajectory
+        .samples
+        .iter()
+        .enumerate()
+        .map(|(k, smp)| Job {
+            dir: dir.clone(),
+            stem: format!("{k:04}"),
+            index: k,
+            t_s: smp.t_s,
+            pose: smp.pose,
+            background: s.background,
+            sun: s.lighting.sun_dir,
+            seed,
+            frame_index: k as u64,
+            scenario: kind.name(),
+        })
+        .collect()
+}
+
+/// Manifest written at the end.
+#[derive(Debug, Serialize)]
+struct Manifest<'a> {
+    generator: String,
+    command: Vec<String>,
+    spec: &'a DatasetSpec,
+    camera: CameraModel,
+    target: String,
+    envelope: serde_json::Value,
+    conventions: &'static str,
+    label_columns: Vec<&'static str>,
+    singles_dir: &'static str,
+    sequences_dir: &'static str,
+    sequences: Vec<SequenceEntry>,
+    frames_total: usize,
+    depth_valid_fraction_mean: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct SequenceEntry {
+    dir: String,
+    scenario: &'static str,
+    seed: u64,
+    frames: usize,
+    background: &'static str,
+}
+
+/// Result of rendering one job.
+struct Rendered {
+    row: Vec<String>,
+    valid_fraction: f64,
+}
+
+fn render_job(
+    renderer: &mut Renderer,
+    scene: &mut Scene,
+    job: &Job,
+    rgb: &mut [u8],
+    depth: &mut [f32],
+) -> Result<Rendered, DatasetError> {
+    scene.background = job.background;
+    scene.lighting = lighting_for(job.sun, &job.background);
+    scene.seed = job.seed;
+    renderer.render(scene, &job.pose, job.t_s, job.frame_index, rgb, depth);
+    let cam = scene.camera;
+    let rgb_rel = format!("rgb/{}.png", job.stem);
+    let depth_rel = format!("depth/{}.npy", job.stem);
+    let rgb_path = job.dir.join(&rgb_rel);
+    let png = std::fs::File::create(&rgb_path).map_err(|e| io_err(&rgb_path, e))?;
+    let enc = image::codecs::png::PngEncoder::new_with_quality(
+        std::io::BufWriter::new(png),
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Sub,
+    );
+    image::ImageEncoder::write_image(
+        enc,
+        rgb,
+        cam.rgb.width,
+        cam.rgb.height,
+        image::ExtendedColorType::Rgb8,
+    )
+    .map_err(|e| io_err(&rgb_path, e))?;
+    let depth_path = job.dir.join(&depth_rel);
+    let arr = ndarray::ArrayView2::from_shape(
+        (cam.depth.height as usize, cam.depth.width as usize),
+        &*depth,
+    )
+    .expect("depth buffer matches the camera");
+    ndarray_npy::write_npy(&depth_path, &arr).map_err(|e| io_err(&depth_path, e))?;
+    let valid = depth.iter().filter(|&&d| d > 0.0).count();
+    let p = &job.pose;
+    let q = p.wxyz();
+    // SPEED-style: quaternion of Rᵀ (the conjugate), translation t
+    let qs = [q[0], -q[1], -q[2], -q[3]];
+    let (a, b, g) = envelope_angles(&p.rotation);
+    let t = p.translation;
+    let mut row = vec![
+        job.index.to_string(),
+        job.t_s.to_string(),
+        rgb_rel,
+        depth_rel,
+        job.background.name().to_string(),
+    ];
+    row.extend([t.x, t.y, t.z].iter().map(f64::to_string));
+    row.extend(q.iter().map(f64::to_string));
+    row.extend(p.head12()[..9].iter().map(f64::to_string));
+    row.extend(qs.iter().map(f64::to_string));
+    row.extend([t.x, t.y, t.z].iter().map(f64::to_string));
+    row.extend(
+        [a.to_degrees(), b.to_degrees(), g.to_degrees()]
+            .iter()
+            .map(f64::to_string),
+    );
+    row.extend([job.sun.x, job.sun.y, job.sun.z].iter().map(f64::to_string));
+    row.push(t.norm().to_string());
+    let valid_fraction = valid as f64 / depth.len() as f64;
+    row.push(valid_fraction.to_string());
+    row.push(job.scenario.to_string());
+    debug_assert_eq!(row.len(), LABEL_COLUMNS.len());
+    Ok(Rendered {
+        row,
+        valid_fraction,
+    })
+}
+
+/// Writes the dataset; returns the number of frames.
+pub fn write_dataset(
+    root: &Path,
+    spec: &DatasetSpec,
+    threads: usize,
+    overwrite: bool,
+    quiet: bool,
+) -> Result<usize, DatasetError> {
+    if spec.singles == 0 && spec.sequences == 0 {
+        return Err(DatasetError::Empty);
+    }
+    let manifest_path = root.join("manifest.json");
+    if manifest_path.exists() && !overwrite {
+        return Err(DatasetError::Exists(root.to_owned()));
+    }
+    let _ = std::fs::remove_file(&manifest_path);
+    let mut groups: Vec<(PathBuf, Vec<Job>)> = Vec::new();
+    if spec.singles > 0 {
+        groups.push((
+            root.join("singles"),
+            (0..spec.singles)
+                .map(|i| single_job(spec, root, i))
+                .collect(),
+        ));
+    }
+    let mut entries = Vec::new();
+    for j in 0..spec.sequences {
+        let jobs = sequence_jobs(spec, root, j);
+        entries.push(SequenceEntry {
+            dir: format!("sequences/{j:04}"),
+            scenario: jobs[0].scenario,
+            seed: jobs[0].seed,
+            frames: jobs.len(),
+            background: jobs[0].background.name(),
+        });
+        groups.push((jobs[0].dir.clone(), jobs));
+    }
+    for (dir, _) in &groups {
+        for sub in ["rgb", "depth"] {
+            let d = dir.join(sub);
+            std::fs::create_dir_all(&d).map_err(|e| io_err(&d, e))?;
+        }
+    }
+    let camera = CameraModel::default_camera();
+    let base = Scene {
+        mesh: Arc::new(target::mockup()),
+        camera,
+        lighting: lighting_for(Vector3::z(), &Background::Black),
+        background: Background::Black,
+        sensor: SensorModel::default(),
+        depth: DepthModel::default(),
+        seed: 0,
+    };
+    let all: Vec<(usize, &Job)> = groups
+        .iter()
+        .enumerate()
+        .flat_map(|(g, (_, jobs))| jobs.iter().map(move |j| (g, j)))
+        .collect();
+    let total = all.len();
+    let threads = threads.clamp(1, 16).min(total);
+    let mut progress = Progress::new("dataset", total as u64, quiet);
+    let mut rows: Vec<Vec<Vec<String>>> = groups
+        .iter()
+        .map(|(_, j)| Vec::with_capacity(j.len()))
+        .collect();
+    let mut valid_sum = 0.0;
+    std::thread::scope(|scope| -> Result<(), DatasetError> {
+        let receivers: Vec<_> = (0..threads)
+            .map(|w| {
+                let (tx, rx) = sync_channel::<Result<Rendered, DatasetError>>(4);
+                let (all, base) = (&all, &base);
+                scope.spawn(move || {
+                    let mut renderer = Renderer::new(base.camera);
+                    let mut scene = base.clone();
+                    let mut rgb = vec![0u8; base.camera.rgb.pixels() * 3];
+                    let mut depth = vec![0f32; base.camera.depth.pixels()];
+                    for (_, job) in all.iter().skip(w).step_by(threads) {
+                        let r = render_job(&mut renderer, &mut scene, job, &mut rgb, &mut depth);
+                        let failed = r.is_err();
+                        if tx.send(r).is_err() || failed {
+                            return;
+                        }
+                    }
+                });
+                rx
+            })
+            .collect();
+        for (i, (g, _)) in all.iter().enumerate() {
+            let r = receivers[i % threads]
+                .recv()
+                .expect("dataset worker stopped early")?;
+            valid_sum += r.valid_fraction;
+            rows[*g].push(r.row);
+            progress.inc(1);
+        }
+        Ok(())
+    })?;
+    progress.finish();
+    for ((dir, _), rows) in groups.iter().zip(&rows) {
+        let path = dir.join("labels.csv");
+        let mut w = csv::Writer::from_path(&path).map_err(|e| io_err(&path, e))?;
+        w.write_record(LABEL_COLUMNS)
+            .map_err(|e| io_err(&path, e))?;
+        for r in rows {
+            w.write_record(r).map_err(|e| io_err(&path, e))?;
+        }
+        w.flush().map_err(|e| io_err(&path, e))?;
+    }
+    let manifest = Manifest {
+        generator: format!("sim-feeder {}", env!("CARGO_PKG_VERSION")),
+        command: std::env::args().collect(),
+        spec,
+        camera,
+        target: base.mesh.name.clone(),
+        envelope: serde_json::json!({
+            "range_m": [RANGE_MIN_M, RANGE_MAX_M],
+            "lateral_x_over_z_max": LATERAL_X_MAX,
+            "lateral_y_over_z_max": LATERAL_Y_MAX,
+            "attitude": "R = Ry(alpha) Rx(beta) Rz(gamma), alpha in [0, 360) deg",
+            "tilt_max_deg": TILT_MAX_DEG,
+            "rate_max_deg_s": scenario::RATE_MAX_DEG_S,
+            "speed_max_m_s": scenario::SPEED_MAX_M_S,
+            "sun_min_off_boresight_deg": scenario::SUN_MIN_OFF_BORESIGHT_DEG,
+        }),
+        conventions: "x_C = R x_R + t; q = Hamilton (w, x, y, z) of R; r11..r33 = R column by column (12-value head order); \
+                      q_vbs2tango = quaternion of R^T; r_Vo2To_vbs = t; depth metres along +Z, 0 = no depth",
+        label_columns: LABEL_COLUMNS.to_vec(),
+        singles_dir: "singles",
+        sequences_dir: "sequences",
+        sequences: entries,
+        frames_total: total,
+        depth_valid_fraction_mean: valid_sum / total as f64,
+    };
+    let partial = root.join("manifest.json.partial");
+    let mut f = std::fs::File::create(&partial).map_err(|e| io_err(&partial, e))?;
+    f.write_all(
+        serde_json::to_string_pretty(&manifest)
+            .expect("manifest serialises")
+            .as_bytes(),
+    )
+    .and_then(|_| f.sync_all())
+    .map_err(|e| io_err(&partial, e))?;
+    std::fs::rename(&partial, &manifest_path).map_err(|e| io_err(&manifest_path, e))?;
+    Ok(total)
+}

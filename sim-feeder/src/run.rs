@@ -1,0 +1,395 @@
+//! A render run: a scene plus a trajectory, rendered to a recording or straight into shared
+//! memory ([`RenderSource`]).
+//!
+//! Frames are independent (noise is seeded per frame), so several worker threads render them
+//! and the writer takes them back in order: the bytes do not depend on the thread count.
+
+use std::mem::MaybeUninit;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, sync_channel};
+use std::time::Instant;
+
+use nalgebra::Vector3;
+
+use crate::background::Background;
+use crate::camera::CameraModel;
+use crate::mesh::{Mesh, MeshError};
+use crate::progress::Progress;
+use crate::recording::{RecordingError, RecordingInfo, RecordingWriter};
+use crate::render::{DepthModel, Renderer, Scene, SensorModel};
+use crate::replay::{FrameSource, FrameStamp, ReplayError, write_bytes};
+use crate::scenario::{self, DEFAULT_RATE_HZ, ScenarioKind, lighting_for};
+use crate::target;
+use crate::trajectory::{Trajectory, TrajectoryError};
+
+/// Default sun for a trajectory file without `--sun`: from behind the camera, upper left.
+pub const DEFAULT_SUN: [f64; 3] = [-0.4, -0.5, -0.77];
+
+/// Where the poses come from.
+#[derive(Debug, Clone)]
+pub enum PoseSource {
+    /// A built-in scenario.
+    Scenario {
+        /// Which.
+        kind: ScenarioKind,
+        /// Seed.
+        seed: u64,
+        /// Frames (default per scenario).
+        frames: Option<usize>,
+        /// Frame rate, Hz.
+        rate_hz: f64,
+    },
+    /// A trajectory CSV.
+    Trajectory {
+        /// File.
+        path: PathBuf,
+        /// Use only the first N rows.
+        frames: Option<usize>,
+        /// Seed of the sensor noise.
+        seed: u64,
+    },
+}
+
+/// Options that override a scenario's own choices.
+#[derive(Debug, Clone, Default)]
+pub struct SceneOptions {
+    /// Camera (default: DESIGN §4's).
+    pub camera: Option<CameraModel>,
+    /// `black` or `earth` instead of the scenario's.
+    pub background: Option<BackgroundChoice>,
+    /// Sun direction, camera frame, towards the sun.
+    pub sun: Option<[f64; 3]>,
+    /// User mesh and its scale.
+    pub mesh: Option<(PathBuf, f64)>,
+    /// Turn sensor noise off (RGB and depth).
+    pub no_noise: bool,
+    /// Gaussian blur σ, pixels.
+    pub blur_px: f32,
+}
+
+/// Background chosen on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackgroundChoice {
+    /// Black space.
+    Black,
+    /// The Earth.
+    Earth,
+}
+
+/// Why a run could not be set up or rendered.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The trajectory file was refused.
+    #[error(transparent)]
+    Trajectory(#[from] TrajectoryError),
+    /// The mesh was refused.
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    /// Writing the recording failed.
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
+    /// The sun direction is unusable.
+    #[error("sun direction {0:?} is not a finite non-zero vector")]
+    Sun([f64; 3]),
+    /// The frame rate is unusable.
+    #[error("frame rate {0} Hz is not a positive finite number")]
+    Rate(f64),
+    /// Zero frames asked for.
+    #[error("--frames must be at least 1")]
+    NoFrames,
+}
+
+/// A scene and the poses to render it at.
+#[derive(Debug, Clone)]
+pub struct RenderRun {
+    /// Scene.
+    pub scene: Scene,
+    /// Poses.
+    pub trajectory: Trajectory,
+    /// Metadata for the recording.
+    pub info: RecordingInfo,
+}
+
+impl RenderRun {
+    /// Sets up a run from a pose source and overrides.
+    pub fn new(source: &PoseSource, opts: &SceneOptions) -> Result<Self, RunError> {
+        let camera = opts.camera.unwrap_or_else(CameraModel::default_camera);
+        let (mesh, mesh_scale) = match &opts.mesh {
+            Some((path, scale)) => (Mesh::load_obj(path, *scale)?, *scale),
+            None => (target::mockup(), 1.0),
+        };
+        let (trajectory, mut background, sun, seed, name, kind, rate_hz) = match source {
+            PoseSource::Scenario {
+                kind,
+                seed,
+                frames,
+                rate_hz,
+            } => {
+                if !(rate_hz.is_finite() && *rate_hz > 0.0) {
+                    return Err(RunError::Rate(*rate_hz));
+                }
+                let n = frames.unwrap_or(kind.default_frames());
+                if n == 0 {
+                    return Err(RunError::NoFrames);
+                }
+                let s = scenario::build(*kind, *seed, n, *rate_hz);
+                let sun = s.lighting.sun_dir;
+                (
+                    s.trajectory,
+                    s.background,
+                    sun,
+                    *seed,
+                    s.name,
+                    "scenario",
+                    *rate_hz,
+                )
+            }
+            PoseSource::Trajectory { path, frames, seed } => {
+                let mut t = Trajectory::read_csv(path)?;
+                if let Some(n) = frames {
+                    if *n == 0 {
+                        return Err(RunError::NoFrames);
+                    }
+                    t.samples.truncate(*n);
+                }
+                let rate = if t.len() > 1 {
+                    (t.len() - 1) as f64 / (t.samples[t.len() - 1].t_s - t.samples[0].t_s)
+                } else {
+                    DEFAULT_RATE_HZ
+                };
+                let name = path
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                (
+                    t,
+                    Background::Black,
+                    Vector3::from(DEFAULT_SUN).normalize(),
+                    *seed,
+                    name,
+                    "trajectory",
+                    rate,
+                )
+            }
+        };
+        let mut sun = sun;
+        if let Some(choice) = opts.background {
+            background = match (choice, background) {
+                (BackgroundChoice::Black, _) => Background::Black,
+                (BackgroundChoice::Earth, Background::Earth(e)) => Background::Earth(e),
+                (BackgroundChoice::Earth, Background::Black) => {
+                    let mut rng = crate::rng::Rng::new(seed ^ 0xEA27);
+                    let earth = Background::Earth(scenario::random_earth(&mut rng));
+                    if kind == "scenario" {
+                        // the scenario's sun may be over the night side of this Earth
+                        sun = scenario::random_sun(&mut rng, &earth);
+                    }
+                    earth
+                }
+            };
+        }
+        let sun = match opts.sun {
+            None => sun,
+            Some(s) => {
+                let v = Vector3::from(s);
+                if !(v.iter().all(|c| c.is_finite()) && v.norm() > 1e-9) {
+                    return Err(RunError::Sun(s));
+                }
+                v.normalize()
+            }
+        };
+        let mut sensor = SensorModel::default();
+        let mut depth = DepthModel::default();
+        sensor.blur_sigma_px = opts.blur_px.max(0.0);
+        if opts.no_noise {
+            sensor.noise = false;
+            depth.noise = false;
+        }
+        let mut info = RecordingInfo {
+            source: kind.into(),
+            scenario: name,
+            seed,
+            rate_hz,
+            background: background.name().into(),
+            sun_dir: [sun.x, sun.y, sun.z],
+            target: mesh.name.clone(),
+            extra: Default::default(),
+        };
+        for (k, v) in [
+            ("mesh_scale", mesh_scale.to_string()),
+            ("sensor_noise", sensor.noise.to_string()),
+            ("sensor_full_well_e", sensor.full_well_e.to_string()),
+            ("sensor_read_noise_e", sensor.read_noise_e.to_string()),
+            ("blur_sigma_px", sensor.blur_sigma_px.to_string()),
+            ("depth_noise", depth.noise.to_string()),
+            ("depth_sigma_per_m2", depth.sigma_per_m2.to_string()),
+            ("depth_holes", depth.holes.to_string()),
+        ] {
+            info.extra.insert(k.into(), v);
+        }
+        if let Background::Earth(e) = &background {
+            info.extra.insert(
+                "earth_nadir".into(),
+                format!("{},{},{}", e.nadir.x, e.nadir.y, e.nadir.z),
+            );
+            info.extra
+                .insert("earth_altitude_km".into(), e.altitude_km.to_string());
+        }
+        let scene = Scene {
+            mesh: Arc::new(mesh),
+            camera,
+            lighting: lighting_for(sun, &background),
+            background,
+            sensor,
+            depth,
+            seed,
+        };
+        Ok(Self {
+            scene,
+            trajectory,
+            info,
+        })
+    }
+
+    /// Renders frame `index` into owned buffers.
+    fn render_owned(&self, renderer: &mut Renderer, index: usize) -> (Vec<u8>, Vec<f32>) {
+        let mut rgb = vec![0u8; self.scene.camera.rgb.pixels() * 3];
+        let mut depth = vec![0f32; self.scene.camera.depth.pixels()];
+        let s = &self.trajectory.samples[index];
+        renderer.render(
+            &self.scene,
+            &s.pose,
+            s.t_s,
+            index as u64,
+            &mut rgb,
+            &mut depth,
+        );
+        (rgb, depth)
+    }
+
+    /// Renders every frame into a recording at `path`, on `threads` threads.
+    pub fn render_to_recording(
+        &self,
+        path: &Path,
+        overwrite: bool,
+        threads: usize,
+        quiet: bool,
+    ) -> Result<RenderSummary, RunError> {
+        let start = Instant::now();
+        let mut writer =
+            RecordingWriter::create(path, self.scene.camera, self.info.clone(), overwrite)?;
+        let n = self.trajectory.len();
+        let mut progress = Progress::new("render", n as u64, quiet);
+        let threads = threads.clamp(1, 16).min(n.max(1));
+        std::thread::scope(|scope| -> Result<(), RunError> {
+            let receivers: Vec<Receiver<(Vec<u8>, Vec<f32>)>> = (0..threads)
+                .map(|w| {
+                    let (tx, rx) = sync_channel(2);
+                    scope.spawn(move || {
+                        let mut renderer = Renderer::new(self.scene.camera);
+                        for i in (w..n).step_by(threads) {
+                            if tx.send(self.render_owned(&mut renderer, i)).is_err() {
+                                return; // the writer stopped on an error
+                            }
+                        }
+                    });
+                    rx
+                })
+                .collect();
+            for i in 0..n {
+                let (rgb, depth) = receivers[i % threads]
+                    .recv()
+                    .expect("render worker finished early");
+                let s = &self.trajectory.samples[i];
+                writer.write_frame(s.t_ns(), &rgb, &depth, Some(&s.pose))?;
+                progress.inc(1);
+            }
+            Ok(())
+        })?;
+        progress.finish();
+        let path = writer.finish()?;
+        let elapsed_s = start.elapsed().as_secs_f64();
+        Ok(RenderSummary {
+            path,
+            frames: n as u64,
+            elapsed_s,
+            frames_per_s: n as f64 / elapsed_s.max(1e-9),
+            threads,
+        })
+    }
+}
+
+/// What a render did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderSummary {
+    /// Recording written.
+    pub path: PathBuf,
+    /// Frames.
+    pub frames: u64,
+    /// Wall time, s.
+    pub elapsed_s: f64,
+    /// Throughput.
+    pub frames_per_s: f64,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+/// Frames rendered on demand straight into the destination (shared memory on replay).
+pub struct RenderSource<'a> {
+    run: &'a RenderRun,
+    renderer: Renderer,
+    next: usize,
+    scratch_depth: Vec<f32>,
+}
+
+impl<'a> RenderSource<'a> {
+    /// A source rendering `run` frame by frame.
+    pub fn new(run: &'a RenderRun) -> Self {
+        Self {
+            run,
+            renderer: Renderer::new(run.scene.camera),
+            next: 0,
+            scratch_depth: vec![0.0; run.scene.camera.depth.pixels()],
+        }
+    }
+}
+
+impl FrameSource for RenderSource<'_> {
+    fn camera(&self) -> CameraModel {
+        self.run.scene.camera
+    }
+
+    fn len(&self) -> u64 {
+        self.run.trajectory.len() as u64
+    }
+
+    fn write_next(
+        &mut self,
+        rgb: &mut [MaybeUninit<u8>],
+        depth_le: &mut [MaybeUninit<u8>],
+    ) -> Option<Result<FrameStamp, ReplayError>> {
+        let i = self.next;
+        let s = self.run.trajectory.samples.get(i)?;
+        self.next += 1;
+        rgb.fill(MaybeUninit::new(0));
+        // SAFETY: every byte was initialised just above.
+        let rgb = unsafe { &mut *(rgb as *mut [MaybeUninit<u8>] as *mut [u8]) };
+        self.renderer.render(
+            &self.run.scene,
+            &s.pose,
+            s.t_s,
+            i as u64,
+            rgb,
+            &mut self.scratch_depth,
+        );
+        // the depth plane is 4-byte aligned in shared memory, but stay correct if it is not
+        for (dst, d) in depth_le.chunks_exact_mut(4).zip(&self.scratch_depth) {
+            write_bytes(dst, &d.to_le_bytes());
+        }
+        Some(Ok(FrameStamp {
+            seq: i as u64,
+            t_ns: s.t_ns(),
+        }))
+    }
+}

@@ -1,0 +1,71 @@
+//! # nav-e2e: end-to-end tests across processes
+//!
+//! The tests in `tests/` start real processes (the `sim-feeder` binary, the `frame-probe`
+//! binary of this crate) that talk over real iceoryx2 shared memory. Each test uses its own
+//! iceoryx2 prefix ([`unique_prefix`]), so tests run in parallel without meeting.
+//!
+//! `frame-probe` is a test double for nav-node, used until the node exists and kept afterwards
+//! for transport tests: it checks every frame's header against the wire contract, hashes the
+//! planes so the test can compare them with the recording byte for byte, and in `--echo`
+//! mode answers each frame with a pose of the same seq, as the node does in lockstep.
+
+use std::path::PathBuf;
+
+/// FNV-1a 64-bit hash (the probe and the tests hash planes the same way).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// An iceoryx2 prefix no other test (or test run) uses; its files are removed on drop.
+pub struct Prefix(String);
+
+impl Prefix {
+    /// A fresh prefix for `test`.
+    pub fn new(test: &str) -> Self {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        Self(format!("nav_e2e_{}_{}_{nanos}", test, std::process::id()))
+    }
+
+    /// The prefix.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl Drop for Prefix {
+    fn drop(&mut self) {
+        // iceoryx2 leaves a small management segment per prefix; do not pile them up
+        if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&self.0) {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+    }
+}
+
+/// A workspace binary built next to the running test (`target/<profile>/<name>`).
+///
+/// `cargo test --workspace` builds every package's binaries before running tests.
+pub fn workspace_bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .expect("target/<profile>/deps");
+    let bin = dir.join(name);
+    assert!(
+        bin.is_file(),
+        "{} not built: run the tests with `cargo test --workspace` so that it is",
+        bin.display()
+    );
+    bin
+}
