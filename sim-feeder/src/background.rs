@@ -68,9 +68,19 @@ impl EarthView {
         }
     }
 
-    /// Radiance (linear RGB) seen along the unit camera-frame ray `d` at time `t_s` with the
-    /// sun along `sun` (unit, camera frame).
-    pub fn radiance(&self, d: &Vector3<f64>, sun: &Vector3<f64>, t_s: f64) -> [f32; 3] {
+    /// Rotation from the camera frame into the Earth-fixed frame of the surface texture at `t_s`.
+    pub fn spin_at(&self, t_s: f64) -> Rotation3<f64> {
+        Rotation3::from_axis_angle(&Unit::new_normalize(self.spin_axis), -self.spin_rate * t_s)
+    }
+
+    /// Radiance (linear RGB) seen along the unit camera-frame ray `d`, with the sun along `sun`
+    /// (unit, camera frame) and the ground turned by `spin` ([`Self::spin_at`]).
+    pub fn radiance(
+        &self,
+        d: &Vector3<f64>,
+        sun: &Vector3<f64>,
+        spin: &Rotation3<f64>,
+    ) -> [f32; 3] {
         let dist = EARTH_RADIUS_KM + self.altitude_km;
         let centre = self.nadir * dist;
         let b = d.dot(&centre);
@@ -87,8 +97,6 @@ impl EarthView {
         }
         let s = b - disc.sqrt();
         let n = (d * s - centre) / EARTH_RADIUS_KM; // outward surface normal
-        let spin =
-            Rotation3::from_axis_angle(&Unit::new_normalize(self.spin_axis), -self.spin_rate * t_s);
         let q = spin * n;
         let off = (self.texture_seed % 1000) as f32 * 3.7;
         // features of tens of km: a 18° view from LEO spans a few hundred km of ground
@@ -135,8 +143,13 @@ mod tests {
         let inside = Vector3::new((limb - 0.01).sin(), 0.0, (limb - 0.01).cos());
         let outside = Vector3::new((limb + 0.05).sin(), 0.0, (limb + 0.05).cos());
         let sun_over = (e.nadir * -1.0).normalize();
-        assert!(e.radiance(&inside, &sun_over, 0.0).iter().sum::<f32>() > 0.0);
-        assert_eq!(e.radiance(&outside, &sun, 0.0), [0.0; 3]);
+        assert!(
+            e.radiance(&inside, &sun_over, &e.spin_at(0.0))
+                .iter()
+                .sum::<f32>()
+                > 0.0
+        );
+        assert_eq!(e.radiance(&outside, &sun, &e.spin_at(0.0)), [0.0; 3]);
         assert!(e.spin_rate > 0.001 && e.spin_rate < 0.0012);
     }
 
@@ -144,6 +157,9 @@ mod tests {
     fn night_side_is_dark() {
         let e = EarthView::new(0.0, 0.0, 500.0, 1);
         let sun_behind_earth = e.nadir;
-        assert_eq!(e.radiance(&Vector3::z(), &sun_behind_earth, 0.0), [0.0; 3]);
+        assert_eq!(
+            e.radiance(&Vector3::z(), &sun_behind_earth, &e.spin_at(0.0)),
+            [0.0; 3]
+        );
     }
 }

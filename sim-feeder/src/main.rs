@@ -308,7 +308,7 @@ fn render(a: RenderArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         _ => bail!("give exactly one of --scenario or --trajectory"),
     };
     let camera = match (a.camera.size, a.camera.depth_size, a.camera.hfov_deg) {
-        (None, None, fov) if fov == 18.0 => None,
+        (None, None, 18.0) => None,
         (size, depth, fov) => {
             let (w, h) = size.unwrap_or((405, 281));
             let (dw, dh) = depth.unwrap_or((w.div_ceil(2), h.div_ceil(2)));

@@ -182,7 +182,7 @@ impl Mesh {
     }
 
     /// Adds a closed cylinder of `radius` from `base` along `axis` (unit) for `length`, with
-    /// `segments` facets and smooth side normals.
+    /// `segments` facets, smooth side normals and materials `[side, caps]`.
     pub fn add_cylinder(
         &mut self,
         base: Vector3<f64>,
@@ -190,8 +190,7 @@ impl Mesh {
         radius: f64,
         length: f64,
         segments: usize,
-        side: u16,
-        cap: u16,
+        [side, cap]: [u16; 2],
     ) {
         let (e1, e2) = orthonormal_basis(&axis);
         let top = base + axis * length;

@@ -103,7 +103,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn quaternion_round_trip_and_sign(a in 0.0..6.283f64, b in -0.3..0.3f64, g in -0.3..0.3f64) {
+        fn quaternion_round_trip_and_sign(a in 0.0..std::f64::consts::TAU, b in -0.3..0.3f64, g in -0.3..0.3f64) {
             let p = Pose::new(envelope_attitude(a, b, g), Vector3::new(0.1, -0.05, 2.0));
             let q = p.wxyz();
             prop_assert!(q[0] >= 0.0);

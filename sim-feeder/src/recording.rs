@@ -29,7 +29,7 @@ use foxglove::messages::{
 use foxglove::{Channel, Context, Decode, McapWriteOptions, McapWriterHandle};
 
 use crate::camera::{CameraModel, Intrinsics};
-use crate::mcap_scan::MessageScan;
+use crate::mcap_scan::{MessageScan, RawMsg};
 use crate::pose::Pose;
 
 /// Topic of the RGB images.
@@ -875,14 +875,13 @@ impl<'a> FrameIter<'a> {
 
     fn image(
         &self,
-        data: &'a [u8],
+        msg: &RawMsg<'a>,
         topic: &str,
-        t: u64,
-        offset: u64,
         plane: &Intrinsics,
         encoding: &str,
         bpp: u32,
     ) -> Result<&'a [u8], RecordingError> {
+        let (data, t, offset) = (msg.data, msg.log_time, msg.file_offset);
         let v = RawImageView::parse(data).map_err(|m| self.rec.bad(topic, t, offset, m))?;
         if v.encoding != encoding
             || v.width != plane.width
@@ -957,10 +956,10 @@ impl<'a> Iterator for FrameIter<'a> {
             };
             let cam = self.rec.camera;
             let parsed = if ch == rgb_ch {
-                self.image(data, TOPIC_RGB, t, offset, &cam.rgb, "rgb8", 3)
+                self.image(&msg, TOPIC_RGB, &cam.rgb, "rgb8", 3)
                     .map(|d| (0, Some(d), None))
             } else if ch == depth_ch {
-                self.image(data, TOPIC_DEPTH, t, offset, &cam.depth, "32FC1", 4)
+                self.image(&msg, TOPIC_DEPTH, &cam.depth, "32FC1", 4)
                     .map(|d| (1, Some(d), None))
             } else {
                 decode_truth(data)
@@ -1003,4 +1002,34 @@ fn decode_truth(data: &[u8]) -> Result<Pose, String> {
         ));
     }
     Ok(Pose::from_wxyz([q.w, q.x, q.y, q.z], [t.x, t.y, t.z]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use foxglove::Encode;
+
+    #[test]
+    fn raw_image_view_agrees_with_the_protobuf_decoder() {
+        let img = RawImage {
+            timestamp: Some(timestamp(12_345_678_901)),
+            frame_id: CAMERA_FRAME_ID.into(),
+            width: 3,
+            height: 2,
+            encoding: "rgb8".into(),
+            step: 9,
+            data: bytes::Bytes::from((0..18u8).collect::<Vec<_>>()),
+        };
+        let mut buf = Vec::new();
+        img.encode(&mut buf).unwrap();
+        let v = RawImageView::parse(&buf).unwrap();
+        let d = RawImage::decode(&buf[..]).unwrap();
+        assert_eq!(
+            (v.width, v.height, v.step, v.encoding),
+            (d.width, d.height, d.step, d.encoding.as_str())
+        );
+        assert_eq!(v.data, &d.data[..]);
+        assert_eq!(v.t_ns, 12_345_678_901);
+        assert!(RawImageView::parse(&buf[..buf.len() - 3]).is_err());
+    }
 }

@@ -319,10 +319,11 @@ impl Renderer {
             |u: f64, v: f64| Vector3::new((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0).normalize();
         let gw = w / EARTH_GRID + 2;
         if let Background::Earth(earth) = &scene.background {
+            let spin = earth.spin_at(t_s);
             for gy in 0..(h / EARTH_GRID + 2) {
                 for gx in 0..gw {
                     let d = ray((gx * EARTH_GRID) as f64, (gy * EARTH_GRID) as f64);
-                    self.earth[gy * gw + gx] = earth.radiance(&d, &sun, t_s);
+                    self.earth[gy * gw + gx] = earth.radiance(&d, &sun, &spin);
                 }
             }
         }

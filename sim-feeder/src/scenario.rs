@@ -275,7 +275,7 @@ mod tests {
 
     #[test]
     fn envelope_angles_invert_the_attitude() {
-        for (a, b, g) in [(0.3, 0.1, -0.2), (5.9, -0.25, 0.26), (3.14, 0.0, 0.0)] {
+        for (a, b, g) in [(0.3, 0.1, -0.2), (5.9, -0.25, 0.26), (3.0, 0.0, 0.0)] {
             let (a2, b2, g2) = envelope_angles(&envelope_attitude(a, b, g));
             assert!((a - a2).abs() < 1e-9 && (b - b2).abs() < 1e-9 && (g - g2).abs() < 1e-9);
         }

@@ -127,8 +127,7 @@ pub fn mockup() -> Mesh {
         0.004,
         0.016,
         8,
-        strut,
-        strut,
+        [strut, strut],
     );
     m.add_quad(
         [
@@ -172,8 +171,7 @@ pub fn mockup() -> Mesh {
         0.003,
         0.008,
         8,
-        strut,
-        strut,
+        [strut, strut],
     );
     m.add_dish(v(-0.058, 0.012, 0.0), -Vector3::x(), 0.03, 0.008, 24, white);
     // radiometer drum on −Y (top in the image at R = I)
@@ -183,8 +181,7 @@ pub fn mockup() -> Mesh {
         0.016,
         0.024,
         16,
-        white,
-        black,
+        [white, black],
     );
     // GPS mast on +Y
     m.add_cylinder(
@@ -193,8 +190,7 @@ pub fn mockup() -> Mesh {
         0.005,
         0.02,
         8,
-        black,
-        silver,
+        [black, silver],
     );
     m
 }
