@@ -740,18 +740,44 @@ mod tests {
         let mut depth = vec![0f32; scene.camera.depth.pixels()];
         for alpha in (0..12).map(|i| i as f64 * 30f64.to_radians()) {
             let t = Vector3::new(0.0, 0.0, 2.0);
-            r.render(&scene, &Pose::new(envelope_attitude(alpha, 0.1, -0.1), t), 0.0, 0, &mut a, &mut depth);
-            let sa = r.rgb_vis.tri.iter().map(|&t| t != NO_TRI).collect::<Vec<_>>();
+            r.render(
+                &scene,
+                &Pose::new(envelope_attitude(alpha, 0.1, -0.1), t),
+                0.0,
+                0,
+                &mut a,
+                &mut depth,
+            );
+            let sa = r
+                .rgb_vis
+                .tri
+                .iter()
+                .map(|&t| t != NO_TRI)
+                .collect::<Vec<_>>();
             let turned = envelope_attitude(alpha + std::f64::consts::PI, 0.1, -0.1);
             r.render(&scene, &Pose::new(turned, t), 0.0, 0, &mut b, &mut depth);
-            let sb = r.rgb_vis.tri.iter().map(|&t| t != NO_TRI).collect::<Vec<_>>();
+            let sb = r
+                .rgb_vis
+                .tri
+                .iter()
+                .map(|&t| t != NO_TRI)
+                .collect::<Vec<_>>();
             let union: Vec<usize> = (0..k.pixels()).filter(|&i| sa[i] || sb[i]).collect();
             let diff: f64 = union
                 .iter()
-                .map(|&i| (0..3).map(|c| (a[i * 3 + c] as f64 - b[i * 3 + c] as f64).abs()).sum::<f64>() / 3.0)
+                .map(|&i| {
+                    (0..3)
+                        .map(|c| (a[i * 3 + c] as f64 - b[i * 3 + c] as f64).abs())
+                        .sum::<f64>()
+                        / 3.0
+                })
                 .sum::<f64>()
                 / union.len() as f64;
-            assert!(diff > 15.0, "alpha {:.0} deg and its half turn differ by only {diff:.1} DN", alpha.to_degrees());
+            assert!(
+                diff > 15.0,
+                "alpha {:.0} deg and its half turn differ by only {diff:.1} DN",
+                alpha.to_degrees()
+            );
         }
     }
 }

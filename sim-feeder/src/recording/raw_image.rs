@@ -121,11 +121,11 @@ impl<'a> WireReader<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::recording::writer::timestamp;
     use crate::recording::CAMERA_FRAME_ID;
+    use crate::recording::writer::timestamp;
     use foxglove::Decode;
-    use foxglove::messages::RawImage;
     use foxglove::Encode;
+    use foxglove::messages::RawImage;
 
     #[test]
     fn raw_image_view_agrees_with_the_protobuf_decoder() {
@@ -151,4 +151,3 @@ mod tests {
         assert!(RawImageView::parse(&buf[..buf.len() - 3]).is_err());
     }
 }
-

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use foxglove::messages::{
-    CameraCalibration, Pose as FgPose, PoseInFrame, Quaternion, RawImage, Timestamp, Vector3 as FgVector3,
+    CameraCalibration, Pose as FgPose, PoseInFrame, Quaternion, RawImage, Timestamp,
+    Vector3 as FgVector3,
 };
 use foxglove::{Channel, Context, McapWriteOptions, McapWriterHandle};
 
