@@ -1,0 +1,113 @@
+"""CaDNET at the dimensions of its Table I (seed 000), random weights, for latency budgeting.
+
+  models/.venv/bin/python models/cadnet_paper.py --out models/paper
+
+RGB 281x405x3 -> five 5x5 stride-2 convolutions (64, 128, 256, 512, 1024; padding 3, then 2) ->
+FC 1024; the same on the 141x203 depth map; 2048 features; three LSTM layers of 1000
+(unidirectional for the node; --bidirectional for the offline variant); FC 1024; a 1024-wide
+regression of which the first 12 values are used. Exported as rgb.onnx, depth.onnx and
+recurrent.onnx with the flight model's interface (the node can run it); not committed
+(hundreds of MB). Prints the parameter count and checks it against the count implied by Table I.
+"""
+
+import argparse
+import os
+
+import torch
+from torch import nn
+
+
+def conv_out(n, k=5, s=2, p=2):
+    return (n + 2 * p - k) // s + 1
+
+
+def table_sizes(h, w):
+    pads = [3, 2, 2, 2, 2]
+    for p in pads:
+        h, w = conv_out(h, p=p), conv_out(w, p=p)
+    return h, w
+
+
+class Backbone(nn.Module):
+    def __init__(self, cin, h, w):
+        super().__init__()
+        chans = [cin, 64, 128, 256, 512, 1024]
+        pads = [3, 2, 2, 2, 2]
+        layers = []
+        for i in range(5):
+            layers += [nn.Conv2d(chans[i], chans[i + 1], 5, 2, pads[i]), nn.ReLU(inplace=True)]
+        self.convs = nn.Sequential(*layers)
+        oh, ow = table_sizes(h, w)
+        self.fc = nn.Linear(1024 * oh * ow, 1024)
+
+    def forward(self, x):
+        return self.fc(torch.flatten(self.convs(x), 1))
+
+
+class RecurrentStep(nn.Module):
+    def __init__(self, bidirectional=False):
+        super().__init__()
+        self.lstm = nn.LSTM(2048, 1000, num_layers=3, bidirectional=bidirectional)
+        d = 2 if bidirectional else 1
+        self.fc2 = nn.Linear(1000 * d, 1024)
+        self.regression = nn.Linear(1024, 1024)
+
+    def forward(self, features, h, c):
+        y, (h2, c2) = self.lstm(features.unsqueeze(0), (h, c))
+        return self.regression(torch.relu(self.fc2(y[0])))[:, :12], h2, c2
+
+
+def expected_parameters(bidirectional=False):
+    """Parameters implied by Table I (PyTorch's LSTM has two bias vectors per gate set)."""
+    def convs(cin):
+        chans = [cin, 64, 128, 256, 512, 1024]
+        return sum(chans[i] * chans[i + 1] * 25 + chans[i + 1] for i in range(5))
+
+    def fc(i, o):
+        return i * o + o
+
+    rh, rw = table_sizes(281, 405)
+    dh, dw = table_sizes(141, 203)
+    d = 2 if bidirectional else 1
+    lstm = 0
+    for layer in range(3):
+        inp = 2048 if layer == 0 else 1000 * d
+        lstm += d * (4 * 1000 * (inp + 1000) + 2 * 4 * 1000)
+    return (convs(3) + fc(1024 * rh * rw, 1024) + convs(1) + fc(1024 * dh * dw, 1024)
+            + lstm + fc(1000 * d, 1024) + fc(1024, 1024))
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", default="models/paper")
+    p.add_argument("--bidirectional", action="store_true")
+    p.add_argument("--no-export", action="store_true", help="only count parameters")
+    a = p.parse_args()
+    torch.manual_seed(0)
+    rgb, depth, rec = Backbone(3, 281, 405), Backbone(1, 141, 203), RecurrentStep(a.bidirectional)
+    n = sum(q.numel() for m in (rgb, depth, rec) for q in m.parameters())
+    want = expected_parameters(a.bidirectional)
+    rh, rw = table_sizes(281, 405)
+    dh, dw = table_sizes(141, 203)
+    print(f"CaDNET Table I{' (bidirectional)' if a.bidirectional else ''}: {n:,} parameters "
+          f"(RGB conv5 output 1024x{rh}x{rw}, depth 1024x{dh}x{dw})")
+    if n != want:
+        raise SystemExit(f"parameter count {n} differs from the {want} implied by Table I")
+    print(f"matches the {want:,} implied by Table I")
+    if a.no_export:
+        return
+    os.makedirs(a.out, exist_ok=True)
+    d = 2 if a.bidirectional else 1
+    h0 = torch.zeros(3 * d, 1, 1000)
+    for name, m, args, ins, outs in [
+        ("rgb", rgb, (torch.zeros(1, 3, 281, 405),), ["rgb"], ["rgb_features"]),
+        ("depth", depth, (torch.zeros(1, 1, 141, 203),), ["depth"], ["depth_features"]),
+        ("recurrent", rec, (torch.zeros(1, 2048), h0, h0), ["features", "h", "c"], ["pose12", "h_out", "c_out"]),
+    ]:
+        path = os.path.join(a.out, f"{name}.onnx")
+        torch.onnx.export(m.eval(), args, path, input_names=ins, output_names=outs, opset_version=17, dynamo=False)
+        print(f"wrote {path} ({os.path.getsize(path) / 1e6:.0f} MB)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,261 @@
+"""Training, as in CaDNET: backbones per frame first, then the LSTM on sequences of frozen
+backbone features.
+
+  python -m navmodels.train frame --modality rgb   --data DATA --eval EVAL --out runs/rgb
+  python -m navmodels.train frame --modality fused --data DATA --eval EVAL --out runs/fused --init runs/rgb
+  python -m navmodels.train lstm  --frame runs/fused --data DATA --eval EVAL --out runs/fused_lstm
+
+Loss on the 12 values: mean |t - t*| on normalised translation + beta * mean |R - R*| over the 9
+rotation entries (seed 002's linearly weighted loss) + lambda * ||R^T R - I||^2 (orthogonality).
+Fixed seeds; deterministic algorithms where torch has them.
+"""
+
+import argparse
+import json
+import math
+import os
+import time
+
+import numpy as np
+import torch
+from torch import nn
+
+from . import geometry
+from .data import Dataset
+from .net import DEPTH_SCALE, RGB_MEAN, RGB_STD, T_MEAN, T_STD, DepthBackbone, FrameHead, Recurrent, RGBBackbone
+
+T_MEAN_T = torch.tensor(T_MEAN)
+T_STD_T = torch.tensor(T_STD)
+
+
+def seed_everything(seed):
+    torch.manual_seed(seed)
+    np.random.seed(seed)
+    torch.use_deterministic_algorithms(True, warn_only=True)
+
+
+def rgb_input(pooled_u16, gain=None):
+    x = torch.from_numpy(np.asarray(pooled_u16, dtype=np.float32)) * (1.0 / (4 * 255.0))
+    if gain is not None:
+        x = torch.clamp(x * gain.view(-1, 1, 1, 1), 0.0, 1.0)
+    return (x - RGB_MEAN) / RGB_STD
+
+
+def depth_input(depth_f16):
+    return torch.from_numpy(np.asarray(depth_f16, dtype=np.float32)) * DEPTH_SCALE
+
+
+def pose_loss(pred, target, beta, lam):
+    r_p, r_t = pred[..., :9], target[..., :9]
+    t_p = (pred[..., 9:] - T_MEAN_T) / T_STD_T
+    t_t = (target[..., 9:] - T_MEAN_T) / T_STD_T
+    m = r_p.reshape(r_p.shape[:-1] + (3, 3))
+    eye = torch.eye(3)
+    orth = ((m @ m.transpose(-1, -2) - eye) ** 2).sum(dim=(-1, -2))
+    return (t_p - t_t).abs().mean() + beta * (r_p - r_t).abs().mean() + lam * orth.mean()
+
+
+class FrameModel(nn.Module):
+    """Backbone(s) + per-frame head."""
+
+    def __init__(self, modality, head_width=12):
+        super().__init__()
+        self.modality = modality
+        self.rgb = RGBBackbone()
+        self.depth = DepthBackbone() if modality == "fused" else None
+        feats = self.rgb.features + (self.depth.features if self.depth else 0)
+        self.head = FrameHead(feats, width=head_width)
+
+    def features(self, rgb_pooled, depth):
+        f = self.rgb.forward_pooled(rgb_pooled)
+        if self.depth is not None:
+            f = torch.cat([f, self.depth(depth)], dim=1)
+        return f
+
+    def forward(self, rgb_pooled, depth):
+        return self.head(self.features(rgb_pooled, depth))
+
+
+def predict_frames(model, ds, idx, batch=64):
+    model.eval()
+    out = []
+    with torch.no_grad():
+        for s in range(0, len(idx), batch):
+            b = idx[s : s + batch]
+            out.append(model(rgb_input(ds.rgb[b]), depth_input(ds.depth[b])).numpy())
+    return np.concatenate(out)
+
+
+def cosine_lr(opt, base, step, total, warmup):
+    lr = base * min(1.0, (step + 1) / warmup) * 0.5 * (1 + math.cos(math.pi * min(1.0, step / total)))
+    for g in opt.param_groups:
+        g["lr"] = lr
+    return lr
+
+
+def train_frame(a):
+    seed_everything(a.seed)
+    train, ev = Dataset(a.data), Dataset(a.eval)
+    model = FrameModel(a.modality, head_width=a.head_width)
+    if a.init:
+        state = torch.load(os.path.join(a.init, "model.pt"))
+        own = model.state_dict()
+        # the RGB backbone of an RGB-only run starts the fused one
+        own.update({k: v for k, v in state.items() if k.startswith("rgb.")})
+        model.load_state_dict(own)
+    opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=1e-4)
+    n = len(train)
+    steps_per_epoch = n // a.batch
+    total = steps_per_epoch * a.epochs
+    rng = np.random.default_rng(a.seed)
+    eval_idx = np.arange(len(ev))[:: max(1, len(ev) // 1500)]
+    log = []
+    step = 0
+    for epoch in range(a.stop_after or a.epochs):
+        model.train()
+        t0 = time.time()
+        perm = rng.permutation(n)
+        run = 0.0
+        for s in range(steps_per_epoch):
+            b = np.sort(perm[s * a.batch : (s + 1) * a.batch])
+            gain = torch.from_numpy(rng.uniform(0.8, 1.2, len(b)).astype(np.float32))
+            x = rgb_input(train.rgb[b], gain)
+            d = depth_input(train.depth[b])
+            y = torch.from_numpy(train.pose[b])
+            lr = cosine_lr(opt, a.lr, step, total, warmup=steps_per_epoch // 2)
+            loss = pose_loss(model(x, d), y, a.beta, a.lam)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+            opt.step()
+            run += loss.item()
+            step += 1
+        pred = predict_frames(model, ev, eval_idx)
+        m = geometry.summary(pred, ev.pose[eval_idx])
+        m.update(epoch=epoch + 1, loss=run / steps_per_epoch, lr=lr, seconds=time.time() - t0)
+        log.append(m)
+        print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in m.items()}), flush=True)
+        os.makedirs(a.out, exist_ok=True)
+        torch.save(model.state_dict(), os.path.join(a.out, "model.pt"))
+    with open(os.path.join(a.out, "train.json"), "w") as f:
+        json.dump({"args": vars(a), "log": log}, f, indent=1)
+
+
+def sequence_features(model, ds):
+    """Frozen features and per-frame targets of every sequence: list of ([T,F], [T,12])."""
+    out = []
+    model.eval()
+    with torch.no_grad():
+        for g in ds.sequences:
+            idx = np.arange(g["start"], g["start"] + g["length"])
+            f = model.features(rgb_input(ds.rgb[idx]), depth_input(ds.depth[idx]))
+            out.append((f, torch.from_numpy(ds.pose[idx])))
+    return out
+
+
+def load_frame_model(path):
+    with open(os.path.join(path, "train.json")) as f:
+        args = json.load(f)["args"]
+    m = FrameModel(args["modality"], head_width=args.get("head_width", 12))
+    m.load_state_dict(torch.load(os.path.join(path, "model.pt")))
+    m.eval()
+    return m
+
+
+def evaluate_sequences(rec, seqs, skip=5):
+    rec.eval()
+    preds, trues = [], []
+    with torch.no_grad():
+        for f, y in seqs:
+            p = rec.sequence(f.unsqueeze(1))[:, 0]
+            preds.append(p[skip:].numpy())
+            trues.append(y[skip:].numpy())
+    return geometry.summary(np.concatenate(preds), np.concatenate(trues))
+
+
+def train_lstm(a):
+    seed_everything(a.seed)
+    frame = load_frame_model(a.frame)
+    for p in frame.parameters():
+        p.requires_grad_(False)
+    train_seqs = sequence_features(frame, Dataset(a.data))
+    eval_seqs = sequence_features(frame, Dataset(a.eval))
+    feats = train_seqs[0][0].shape[1]
+    rec = Recurrent(feats, frame.head, hidden=a.hidden)
+    params = [p for n, p in rec.named_parameters() if not n.startswith("frame_head.")]
+    opt = torch.optim.AdamW(params, lr=a.lr, weight_decay=1e-4)
+    rng = np.random.default_rng(a.seed)
+    total = a.epochs * (len(train_seqs) // a.batch)
+    log, step = [], 0
+    for epoch in range(a.epochs):
+        rec.train()
+        rec.frame_head.eval()
+        t0 = time.time()
+        perm = rng.permutation(len(train_seqs))
+        run = 0.0
+        nb = len(train_seqs) // a.batch
+        for s in range(nb):
+            L = int(rng.integers(a.min_window, a.window + 1))
+            fs, ys = [], []
+            for j in perm[s * a.batch : (s + 1) * a.batch]:
+                f, y = train_seqs[j]
+                o = int(rng.integers(0, len(f) - L + 1))
+                fs.append(f[o : o + L])
+                ys.append(y[o : o + L])
+            f = torch.stack(fs, dim=1)
+            f = f + a.feature_noise * torch.randn_like(f) * f.std()
+            y = torch.stack(ys, dim=1)
+            cosine_lr(opt, a.lr, step, total, warmup=10)
+            loss = pose_loss(rec.sequence(f), y, a.beta, a.lam)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            nn.utils.clip_grad_norm_(params, 1.0)
+            opt.step()
+            run += loss.item()
+            step += 1
+        if (epoch + 1) % 5 == 0 or epoch + 1 == a.epochs:
+            m = evaluate_sequences(rec, eval_seqs)
+            m.update(epoch=epoch + 1, loss=run / max(1, nb), seconds=time.time() - t0)
+            log.append(m)
+            print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in m.items()}), flush=True)
+    os.makedirs(a.out, exist_ok=True)
+    torch.save(rec.state_dict(), os.path.join(a.out, "model.pt"))
+    with open(os.path.join(a.out, "train.json"), "w") as f:
+        json.dump({"args": vars(a), "features": feats, "log": log}, f, indent=1)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="stage", required=True)
+    f = sub.add_parser("frame", help="backbone(s) + per-frame head")
+    f.add_argument("--modality", choices=["rgb", "fused"], required=True)
+    f.add_argument("--init", help="run folder whose RGB backbone starts this one")
+    f.add_argument("--epochs", type=int, default=30)
+    f.add_argument("--stop-after", type=int, help="stop after this many epochs of the --epochs schedule")
+    f.add_argument("--batch", type=int, default=32)
+    f.add_argument("--lr", type=float, default=2e-3)
+    f.add_argument("--head-width", type=int, default=12, help="CaDNET's trick: a wider output, first 12 used")
+    r = sub.add_parser("lstm", help="LSTM over frozen features")
+    r.add_argument("--frame", required=True, help="run folder of the frame model")
+    r.add_argument("--epochs", type=int, default=150)
+    r.add_argument("--batch", type=int, default=16)
+    r.add_argument("--lr", type=float, default=2e-3)
+    r.add_argument("--hidden", type=int, default=128)
+    r.add_argument("--window", type=int, default=40)
+    r.add_argument("--min-window", type=int, default=16)
+    r.add_argument("--feature-noise", type=float, default=0.05)
+    for s in (f, r):
+        s.add_argument("--data", required=True)
+        s.add_argument("--eval", required=True)
+        s.add_argument("--out", required=True)
+        s.add_argument("--seed", type=int, default=1)
+        s.add_argument("--beta", type=float, default=1.0)
+        s.add_argument("--lam", type=float, default=0.1)
+        s.add_argument("--threads", type=int, default=2)
+    a = p.parse_args()
+    torch.set_num_threads(a.threads)
+    (train_frame if a.stage == "frame" else train_lstm)(a)
+
+
+if __name__ == "__main__":
+    main()

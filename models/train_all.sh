@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# From nothing to models/flight/: dataset (sim-feeder), training, export, evaluation.
+# Runs for about two hours on 2 cores; logs in runs/*.log. Re-running skips finished stages.
+set -euo pipefail
+cd "$(dirname "$0")"
+PY=.venv/bin/python
+FEEDER=../target/release/sim-feeder
+if [ ! -x "$PY" ]; then python3 -m venv .venv && .venv/bin/pip install -r requirements.txt; fi
+(cd .. && cargo build --release -p sim-feeder)
+[ -f data/train/manifest.json ] || $FEEDER --quiet dataset --out data/train --singles 10000 --sequences 300 --sequence-length 40 --seed 1
+[ -f data/eval/manifest.json ]  || $FEEDER --quiet dataset --out data/eval  --singles 1000  --sequences 60  --sequence-length 40 --seed 1001
+mkdir -p runs
+stage() { # name, then the train arguments
+  local name=$1; shift
+  [ -f "runs/$name/train.json" ] || $PY -m navmodels.train "$@" --data data/train --eval data/eval --out "runs/$name" 2>&1 | tee "runs/$name.log"
+}
+stage rgb       frame --modality rgb   --epochs "${RGB_EPOCHS:-24}"
+# the committed fused run stopped after epoch 17 of its 24-epoch cosine schedule (see README)
+stage fused     frame --modality fused --epochs "${FUSED_EPOCHS:-24}" --stop-after "${FUSED_STOP:-17}" --lr 1e-3 --init runs/rgb
+stage rgb_lstm  lstm  --frame runs/rgb
+stage fused_lstm lstm --frame runs/fused
+$PY -m navmodels.export --frame runs/fused --recurrent runs/fused_lstm --out flight
+$PY -m navmodels.evaluate --flight flight --eval data/eval --ablation-rgb runs/rgb runs/rgb_lstm --ablation-cnn runs/fused
