@@ -142,6 +142,10 @@ pub type FramesService = publish_subscribe::PortFactory<Ipc, [u8], FrameHeader>;
 pub type PoseService = publish_subscribe::PortFactory<Ipc, PoseEstimate, ()>;
 /// The health service.
 pub type HealthService = publish_subscribe::PortFactory<Ipc, NodeHealth, ()>;
+/// A subscriber of the health service.
+pub type HealthSubscriber = iceoryx2::port::subscriber::Subscriber<Ipc, NodeHealth, ()>;
+/// A subscriber of the pose service.
+pub type PoseSubscriber = iceoryx2::port::subscriber::Subscriber<Ipc, PoseEstimate, ()>;
 /// The command service.
 pub type CommandService =
     request_response::PortFactory<Ipc, CommandRequest, (), CommandResponse, ()>;
