@@ -1,31 +1,10 @@
 #!/usr/bin/env bash
-# Main job until the HIL harness exists: render a built-in scenario, check the recording, and
-# replay it in lockstep over iceoryx2 shared memory to a stand-in consumer (frame-probe, which
-# checks every frame against the wire contract and answers with a pose per frame, as nav-node
-# will). Output under runs/demo/.
+# The main job: an end-to-end HIL run on the built-in defaults. Renders the `approach` scenario
+# (seed 1), starts nav-node with deploy/config/nav-node.toml and the committed flight model,
+# replays in lockstep over iceoryx2 shared memory, scores the poses and writes
+# runs/demo/{poses.csv,metrics.json,report.html}. Extra arguments go to `sim-feeder hil`
+# (e.g. --max-e-q-deg 10 --min-valid-fraction 0.9).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-out=runs/demo
-mkdir -p "$out"
-cargo build --release -p sim-feeder -p nav-e2e
-feeder=target/release/sim-feeder
-probe=target/release/frame-probe
-prefix="nav_demo_$$"
-frames=200
-
-"$feeder" render --scenario approach --seed 1 --frames "$frames" --out "$out/approach.mcap" --force
-"$feeder" info "$out/approach.mcap" --verify
-
-"$probe" --prefix "$prefix" --frames "$frames" --echo --timeout-s 120 > "$out/probe.txt" &
-probe_pid=$!
-trap 'kill $probe_pid 2>/dev/null || true' EXIT
-until grep -q ready "$out/probe.txt" 2>/dev/null; do sleep 0.1; done
-
-"$feeder" replay "$out/approach.mcap" --pace lockstep --iox-prefix "$prefix" --json > "$out/replay.json"
-wait $probe_pid
-trap - EXIT
-received=$(grep -c '^[0-9]' "$out/probe.txt")
-echo "lockstep replay: $received of $frames frames received intact by the consumer"
-echo "summary: $(cat "$out/replay.json")"
-echo "recording: $out/approach.mcap (opens in Foxglove)"
-test "$received" -eq "$frames"
+cargo build --release -p nav-node -p sim-feeder
+exec target/release/sim-feeder hil --scenario approach --seed 1 --out runs/demo "$@"

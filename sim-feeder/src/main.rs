@@ -41,6 +41,119 @@ enum Command {
     Import(ImportArgs),
     /// Print what a recording holds.
     Info(InfoArgs),
+    /// Replay through the real node in lockstep, score the poses, write poses.csv, metrics.json, report.html.
+    Hil(Box<HilArgs>),
+    /// Score a poses.csv (as written by `hil`).
+    Score(ScoreArgs),
+}
+
+#[derive(Args)]
+struct CriteriaArgs {
+    /// Fail when the mean normalised translation error e_t exceeds this.
+    #[arg(long)]
+    max_e_t: Option<f64>,
+    /// Fail when the mean orientation error exceeds this, degrees.
+    #[arg(long)]
+    max_e_q_deg: Option<f64>,
+    /// Fail when the SPEED score exceeds this.
+    #[arg(long)]
+    max_speed_score: Option<f64>,
+    /// Fail when the translation RMSE exceeds this, m.
+    #[arg(long)]
+    max_rmse_m: Option<f64>,
+    /// Fail when fewer poses than this fraction are valid.
+    #[arg(long)]
+    min_valid_fraction: Option<f64>,
+    /// Fail when the p99 latency exceeds this, µs.
+    #[arg(long)]
+    max_p99_us: Option<f64>,
+    /// Fail when the node misses its deadline more often than this.
+    #[arg(long)]
+    max_deadline_misses: Option<u64>,
+    /// Criteria file (TOML with the same keys); flags override it.
+    #[arg(long)]
+    criteria: Option<PathBuf>,
+}
+
+#[derive(Args)]
+#[group(id = "hil_source", required = true, multiple = false)]
+struct HilSourceArgs {
+    /// Built-in scenario.
+    #[arg(long, group = "hil_source", requires = "seed")]
+    scenario: Option<ScenarioKind>,
+    /// Trajectory CSV.
+    #[arg(long, group = "hil_source")]
+    trajectory: Option<PathBuf>,
+    /// Existing recording.
+    #[arg(long, group = "hil_source")]
+    recording: Option<PathBuf>,
+    /// Campaign file (TOML: [[run]] scenario + seeds | trajectory | recording; [criteria]).
+    #[arg(long, group = "hil_source")]
+    campaign: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct HilArgs {
+    #[command(flatten)]
+    source: HilSourceArgs,
+    /// Scenario seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Frames to render.
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Output folder (a campaign writes one folder per run inside it).
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    criteria: CriteriaArgs,
+    /// Background instead of the scenario's (trajectories: black).
+    #[arg(long)]
+    background: Option<BackgroundChoice>,
+    /// Direction towards the sun in the camera frame, `x,y,z`.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    sun: Option<[f64; 3]>,
+    /// nav-node configuration for the node the harness starts.
+    #[arg(long, default_value = "deploy/config/nav-node.toml")]
+    config: PathBuf,
+    /// nav-node executable (default: next to this one).
+    #[arg(long)]
+    node_bin: Option<PathBuf>,
+    /// Use a running node instead of starting one (it is reset first).
+    #[arg(long)]
+    attach: bool,
+    /// Campaign shard `I/N`: run every N-th run starting at I (0-based).
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
+    /// Seconds to wait for each pose.
+    #[arg(long, default_value_t = 20.0)]
+    pose_timeout_s: f64,
+    /// Seconds to wait for the node to be ready.
+    #[arg(long, default_value_t = 60.0)]
+    ready_timeout_s: f64,
+    /// SPEED+ translation threshold.
+    #[arg(long, default_value_t = 0.002173)]
+    speedplus_e_t: f64,
+    /// SPEED+ orientation threshold, degrees.
+    #[arg(long, default_value_t = 0.169)]
+    speedplus_e_q_deg: f64,
+    /// Render threads.
+    #[arg(long, default_value_t = default_threads())]
+    threads: usize,
+    #[command(flatten)]
+    ipc: IpcArgs,
+}
+
+#[derive(Args)]
+struct ScoreArgs {
+    /// poses.csv.
+    poses: PathBuf,
+    /// SPEED+ translation threshold.
+    #[arg(long, default_value_t = 0.002173)]
+    speedplus_e_t: f64,
+    /// SPEED+ orientation threshold, degrees.
+    #[arg(long, default_value_t = 0.169)]
+    speedplus_e_q_deg: f64,
 }
 
 #[derive(Args)]
@@ -219,6 +332,22 @@ fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
     <[f64; 3]>::try_from(v).map_err(|v| format!("expected x,y,z, got {} values", v.len()))
 }
 
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("`{s}` is not I/N"))?;
+    let (i, n): (usize, usize) = (
+        i.parse()
+            .map_err(|_| format!("shard index `{i}` is not a number"))?,
+        n.parse()
+            .map_err(|_| format!("shard count `{n}` is not a number"))?,
+    );
+    if n == 0 || i >= n {
+        return Err(format!("shard {i}/{n}: need 0 <= I < N"));
+    }
+    Ok((i, n))
+}
+
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
         .split_once('x')
@@ -289,6 +418,17 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Info(a) => info(a),
+        Command::Hil(a) => hil(*a, cli.quiet),
+        Command::Score(a) => {
+            let recs = sim_feeder::score::read_poses_csv(&a.poses)?;
+            let plus = sim_feeder::score::SpeedPlus {
+                e_t: a.speedplus_e_t,
+                e_q_deg: a.speedplus_e_q_deg,
+            };
+            let m = sim_feeder::score::score(&recs, plus, 0.2);
+            println!("{}", serde_json::to_string_pretty(&m)?);
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 
@@ -380,6 +520,159 @@ fn replay_cmd(a: ReplayArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         ExitCode::from(130)
     } else {
         ExitCode::SUCCESS
+    })
+}
+
+fn hil(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
+    use sim_feeder::hil::*;
+    let flags = Criteria {
+        max_e_t: a.criteria.max_e_t,
+        max_e_q_deg: a.criteria.max_e_q_deg,
+        max_speed_score: a.criteria.max_speed_score,
+        max_rmse_m: a.criteria.max_rmse_m,
+        min_valid_fraction: a.criteria.min_valid_fraction,
+        max_p99_us: a.criteria.max_p99_us,
+        max_deadline_misses: a.criteria.max_deadline_misses,
+    };
+    let from_file = match &a.criteria.criteria {
+        None => Criteria::default(),
+        Some(p) => toml::from_str(
+            &std::fs::read_to_string(p).with_context(|| format!("criteria {}", p.display()))?,
+        )
+        .with_context(|| format!("criteria {}", p.display()))?,
+    };
+    let node = if a.attach {
+        NodeLaunch::Attach
+    } else {
+        let bin = match a.node_bin {
+            Some(b) => b,
+            None => std::env::current_exe()?.with_file_name("nav-node"),
+        };
+        anyhow::ensure!(
+            a.config.is_file(),
+            "nav-node config {} not found (pass --config)",
+            a.config.display()
+        );
+        NodeLaunch::Spawn {
+            bin,
+            config: a.config.clone(),
+        }
+    };
+    let scene = SceneOptions {
+        background: a.background,
+        sun: a.sun,
+        ..SceneOptions::default()
+    };
+    let (runs, criteria) = match (
+        &a.source.campaign,
+        a.source.scenario,
+        &a.source.trajectory,
+        &a.source.recording,
+    ) {
+        (Some(c), ..) => {
+            let text =
+                std::fs::read_to_string(c).with_context(|| format!("campaign {}", c.display()))?;
+            let file: CampaignFile =
+                toml::from_str(&text).with_context(|| format!("campaign {}", c.display()))?;
+            let runs = campaign_runs(c, &file, &a.out, a.shard.unwrap_or((0, 1)))?;
+            (
+                runs,
+                file.criteria
+                    .overridden_by(&from_file)
+                    .overridden_by(&flags),
+            )
+        }
+        (None, Some(kind), _, _) => {
+            let seed = a.seed.expect("clap requires --seed with --scenario");
+            let src = PoseSource::Scenario {
+                kind,
+                seed,
+                frames: a.frames,
+                rate_hz: DEFAULT_RATE_HZ,
+            };
+            let run = HilRun {
+                name: format!("{}-{seed}", kind.name()),
+                source: HilSource::Render(src),
+                scene,
+                out: a.out.clone(),
+            };
+            (vec![run], from_file.overridden_by(&flags))
+        }
+        (None, None, Some(t), _) => {
+            let src = PoseSource::Trajectory {
+                path: t.clone(),
+                frames: a.frames,
+                seed: a.seed.unwrap_or(0),
+            };
+            let name = t
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            (
+                vec![HilRun {
+                    name,
+                    source: HilSource::Render(src),
+                    scene,
+                    out: a.out.clone(),
+                }],
+                from_file.overridden_by(&flags),
+            )
+        }
+        (None, None, None, Some(r)) => {
+            let name = r
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            (
+                vec![HilRun {
+                    name,
+                    source: HilSource::Recording(r.clone()),
+                    scene,
+                    out: a.out.clone(),
+                }],
+                from_file.overridden_by(&flags),
+            )
+        }
+        _ => bail!("give one of --scenario, --trajectory, --recording, --campaign"),
+    };
+    let settings = HilSettings {
+        node,
+        ipc: a.ipc.config(),
+        criteria,
+        speedplus: sim_feeder::score::SpeedPlus {
+            e_t: a.speedplus_e_t,
+            e_q_deg: a.speedplus_e_q_deg,
+        },
+        ready_timeout: Duration::from_secs_f64(a.ready_timeout_s.max(0.1)),
+        pose_timeout: Duration::from_secs_f64(a.pose_timeout_s.max(0.1)),
+        quiet,
+        threads: a.threads,
+    };
+    let mut outcomes = Vec::new();
+    for (k, run) in runs.iter().enumerate() {
+        if runs.len() > 1 {
+            eprintln!("hil: run {}/{}: {}", k + 1, runs.len(), run.name);
+        }
+        outcomes.push(run_hil(run, &settings)?);
+    }
+    print!("{}", summary_table(&outcomes));
+    if runs.len() > 1 {
+        std::fs::write(
+            a.out.join("campaign.json"),
+            serde_json::to_string_pretty(&outcomes)? + "\n",
+        )?;
+        println!(
+            "campaign summary: {}",
+            a.out.join("campaign.json").display()
+        );
+    } else if let Some(o) = outcomes.first() {
+        println!("report: {}", o.out.join("report.html").display());
+    }
+    let pass = outcomes.iter().all(|o| o.pass);
+    Ok(if pass {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
     })
 }
 

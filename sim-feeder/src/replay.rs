@@ -140,6 +140,14 @@ pub enum ReplayError {
         /// Description of the last pose seen.
         last: String,
     },
+    /// The peer (the node) failed while a frame waited for its pose.
+    #[error("lockstep: waiting for the pose of frame seq {seq}: {message}")]
+    Peer {
+        /// Frame.
+        seq: u64,
+        /// What the hook saw.
+        message: String,
+    },
     /// Receiving poses failed.
     #[error("lockstep: receiving from `{NAV_POSE_SERVICE}` failed: {0}")]
     Receive(String),
@@ -229,10 +237,35 @@ impl FrameSource for RecordingSource<'_> {
     }
 }
 
+/// What a lockstep replay tells its caller and asks of it while it runs (the HIL harness
+/// collects the poses and watches the node process).
+pub trait ReplayHooks {
+    /// A pose answering a frame arrived.
+    fn on_pose(&mut self, _pose: &nav_msgs::PoseEstimate) {}
+    /// Called while waiting for a pose; an error ends the replay with it (e.g. the node died).
+    fn check_peer(&mut self) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// No hooks.
+pub struct NoHooks;
+
+impl ReplayHooks for NoHooks {}
+
 /// Publishes every frame of `source` on `nav/frames` with the pacing of `opts`.
 pub fn replay(
     source: &mut dyn FrameSource,
     opts: &ReplayOptions,
+) -> Result<ReplaySummary, ReplayError> {
+    replay_with(source, opts, &mut NoHooks)
+}
+
+/// [`replay`] with hooks.
+pub fn replay_with(
+    source: &mut dyn FrameSource,
+    opts: &ReplayOptions,
+    hooks: &mut dyn ReplayHooks,
 ) -> Result<ReplaySummary, ReplayError> {
     let cam = source.camera();
     let layout = FrameLayout::new(
@@ -372,7 +405,7 @@ pub fn replay(
         progress.inc(1);
 
         if let Some((sub, listener)) = &lockstep {
-            match wait_for_pose(&node, sub, listener, stamp, timeout)? {
+            match wait_for_pose(&node, sub, listener, stamp, timeout, hooks)? {
                 true => round_trip.push(sent_at.elapsed().as_secs_f64() * 1e6),
                 false => {
                     interrupted = true;
@@ -437,6 +470,7 @@ fn wait_for_pose(
     listener: &iceoryx2::port::listener::Listener<nav_ipc::Ipc>,
     stamp: FrameStamp,
     timeout: Duration,
+    hooks: &mut dyn ReplayHooks,
 ) -> Result<bool, ReplayError> {
     let deadline = Instant::now() + timeout;
     let mut last: Option<(u64, u64)> = None;
@@ -448,9 +482,14 @@ fn wait_for_pose(
             let p = s.payload();
             last = Some((p.seq, p.t_ns));
             if p.seq == stamp.seq && p.t_ns == stamp.t_ns {
+                hooks.on_pose(p);
                 return Ok(true);
             }
         }
+        hooks.check_peer().map_err(|message| ReplayError::Peer {
+            seq: stamp.seq,
+            message,
+        })?;
         let now = Instant::now();
         if now >= deadline {
             return Err(ReplayError::PoseTimeout {

@@ -9,7 +9,10 @@
 //! planes so the test can compare them with the recording byte for byte, and in `--echo`
 //! mode answers each frame with a pose of the same seq, as the node does in lockstep.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use sim_feeder::run::{PoseSource, RenderRun, SceneOptions};
+use sim_feeder::scenario::ScenarioKind;
 
 /// FNV-1a 64-bit hash (the probe and the tests hash planes the same way).
 pub fn fnv1a(bytes: &[u8]) -> u64 {
@@ -68,4 +71,31 @@ pub fn workspace_bin(name: &str) -> PathBuf {
         bin.display()
     );
     bin
+}
+
+/// Renders `frames` frames of scenario `kind` (seed `seed`) into `dir/rec.mcap`.
+pub fn render_recording(dir: &Path, kind: ScenarioKind, seed: u64, frames: usize) -> PathBuf {
+    let path = dir.join("rec.mcap");
+    let source = PoseSource::Scenario {
+        kind,
+        seed,
+        frames: Some(frames),
+        rate_hz: 10.0,
+    };
+    RenderRun::new(&source, &SceneOptions::default())
+        .expect("scenario set-up")
+        .render_to_recording(&path, false, 2, true)
+        .expect("render");
+    path
+}
+
+/// A child process killed (and reaped) when the guard drops, so a failing test leaves no node
+/// behind holding the test harness's output pipes.
+pub struct ChildGuard(pub std::process::Child);
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
 }

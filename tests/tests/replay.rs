@@ -6,24 +6,12 @@ use std::process::{Child, Command, Stdio};
 
 use nav_e2e::{Prefix, fnv1a, workspace_bin};
 use sim_feeder::recording::Recording;
-use sim_feeder::run::{PoseSource, RenderRun, SceneOptions};
 use sim_feeder::scenario::ScenarioKind;
 
 const FRAMES: usize = 12;
 
 fn recording(dir: &Path, kind: ScenarioKind) -> PathBuf {
-    let path = dir.join("rec.mcap");
-    let source = PoseSource::Scenario {
-        kind,
-        seed: 3,
-        frames: Some(FRAMES),
-        rate_hz: 10.0,
-    };
-    RenderRun::new(&source, &SceneOptions::default())
-        .unwrap()
-        .render_to_recording(&path, false, 2, true)
-        .unwrap();
-    path
+    nav_e2e::render_recording(dir, kind, 3, FRAMES)
 }
 
 /// (seq, t_ns, rgb hash, depth hash) of every frame, from the file.

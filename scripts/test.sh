@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# The test command (README): every test, on a fresh machine too.
+# Installs what the tests need beyond cargo into target/test-venv (onnxruntime and numpy for the
+# flight-model check, iceoryx2 for the Python consumer's end-to-end test; no torch).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+venv=target/test-venv
+if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import iceoryx2, onnxruntime, numpy" 2>/dev/null; then
+  python3 -m venv "$venv"
+  "$venv/bin/pip" install -q --disable-pip-version-check -r models/requirements-check.txt iceoryx2==0.10.0
+fi
+export NAV_PYTHON="$PWD/$venv/bin/python"
+export NAV_REQUIRE_PYTHON=1
+cargo test --workspace --release "$@"
+"$NAV_PYTHON" models/check_flight.py

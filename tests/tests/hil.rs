@@ -1,0 +1,303 @@
+//! `sim-feeder hil` end to end: the real node, real shared memory, the files a HIL engineer
+//! reads, pass/fail by criteria, and a node killed mid-run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+use nav_e2e::workspace_bin;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_owned()
+}
+
+fn hil(out: &Path, extra: &[&str]) -> Output {
+    Command::new(workspace_bin("sim-feeder"))
+        .current_dir(repo())
+        .args(["--quiet", "hil", "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn metrics(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
+}
+
+/// The committed flight model reaches 3.51° and e_t 0.0171 on this short held-out run (seed 41,
+/// 40 frames; the run is deterministic). The bounds leave room for float differences between
+/// CPUs, not for a regression of the chain: an untrained model scores above 15°.
+const E_Q_MEAN_DEG_MAX: f64 = 6.0;
+const E_T_MEAN_MAX: f64 = 0.03;
+
+#[test]
+fn a_short_hil_run_writes_its_evidence_and_meets_the_scenarios_accuracy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = hil(
+        &out,
+        &[
+            "--scenario",
+            "approach",
+            "--seed",
+            "41",
+            "--frames",
+            "40",
+            "--max-p99-us",
+            "1000000",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "hil failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        stdout.contains("approach-41") && stdout.contains("PASS") && stdout.contains("report.html"),
+        "{stdout}"
+    );
+    for f in [
+        "poses.csv",
+        "metrics.json",
+        "report.html",
+        "recording.mcap",
+        "plots/trajectory_3d.svg",
+        "plots/xyz.svg",
+        "plots/latency.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(out.join("poses.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "seq,t_ns,mode,valid,est_x,est_y,est_z,est_qw,est_qx,est_qy,est_qz,true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,latency_us"
+    );
+    assert_eq!(lines.count(), 40, "one row per frame");
+    let m = metrics(&out);
+    for key in [
+        "frames",
+        "valid_frames",
+        "speed_score",
+        "speedplus_score",
+        "e_t_mean",
+        "e_q_mean_deg",
+        "e_q_p95_deg",
+        "rmse_m",
+        "drift_rss_m",
+        "rejects",
+        "recomputes",
+        "deadline_misses",
+        "latency_us",
+    ] {
+        assert!(!m[key].is_null(), "metrics.json lacks `{key}`");
+    }
+    assert_eq!(m["frames"], 40);
+    assert!(m["latency_us"]["p99"].as_f64().unwrap() > 0.0);
+    assert!(m["valid_frames"].as_u64().unwrap() >= 30, "{m}");
+    assert!(
+        m["e_q_mean_deg"].as_f64().unwrap() < E_Q_MEAN_DEG_MAX,
+        "{m}"
+    );
+    assert!(m["e_t_mean"].as_f64().unwrap() < E_T_MEAN_MAX, "{m}");
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("<svg") && html.contains("PASS"));
+    assert!(
+        !html.contains("<script") && !html.contains("<link") && !html.contains("src=\"http"),
+        "the report is self-contained"
+    );
+    // the poses score again from the file alone
+    let s = Command::new(workspace_bin("sim-feeder"))
+        .arg("score")
+        .arg(out.join("poses.csv"))
+        .output()
+        .unwrap();
+    let rescored: serde_json::Value = serde_json::from_slice(&s.stdout).unwrap();
+    assert_eq!(rescored["speed_score"], m["speed_score"]);
+}
+
+#[test]
+fn a_failing_criterion_gives_a_non_zero_exit_and_says_which_and_by_how_much() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let criteria = dir.path().join("criteria.toml");
+    std::fs::write(&criteria, "max_e_t = 1.0\nmin_valid_fraction = 0.0\n").unwrap();
+    let o = hil(
+        &out,
+        &[
+            "--scenario",
+            "retreat",
+            "--seed",
+            "42",
+            "--frames",
+            "12",
+            "--criteria",
+            criteria.to_str().unwrap(),
+            "--max-e-q-deg",
+            "0.0001",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(2), "{stdout}");
+    assert!(
+        stdout.contains("FAIL") && stdout.contains("max_e_q_deg") && stdout.contains("> 0.0001"),
+        "{stdout}"
+    );
+    assert!(
+        !stdout.contains("max_e_t "),
+        "a criterion that holds is not listed as failed: {stdout}"
+    );
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        html.contains("FAIL") && html.contains("max_e_q_deg"),
+        "the report says which criterion failed"
+    );
+}
+
+#[test]
+fn a_node_killed_mid_run_gives_a_clear_error_and_no_hang() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // a wrapper that is nav-node until 100 frames have gone by on nav/frames (watched by a
+    // frame-probe on the node's prefix, which the harness passes in NAV_IOX_PREFIX), then dies:
+    // mid-run whatever the speed of the machine
+    let wrapper = dir.path().join("dying-node.sh");
+    std::fs::write(
+        &wrapper,
+        format!(
+            "#!/bin/sh\n\"{}\" \"$@\" &\npid=$!\n\"{}\" --prefix \"$NAV_IOX_PREFIX\" --frames 100 --timeout-s 60 > /dev/null\nkill -9 $pid\nwait $pid\nexit 137\n",
+            workspace_bin("nav-node").display(),
+            workspace_bin("frame-probe").display()
+        ),
+    )
+    .unwrap();
+    std::process::Command::new("chmod")
+        .arg("+x")
+        .arg(&wrapper)
+        .status()
+        .unwrap();
+    let start = Instant::now();
+    let o = hil(
+        &out,
+        &[
+            "--scenario",
+            "tumble",
+            "--seed",
+            "43",
+            "--frames",
+            "600",
+            "--node-bin",
+            wrapper.to_str().unwrap(),
+            "--pose-timeout-s",
+            "30",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(!o.status.success(), "{stdout}");
+    assert!(
+        start.elapsed() < Duration::from_secs(60),
+        "the harness took {:?}",
+        start.elapsed()
+    );
+    assert!(
+        stdout.contains("waiting for the pose of frame seq") && stdout.contains("nav-node exited"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("last health"), "{stdout}");
+    // what was collected is kept
+    let csv = std::fs::read_to_string(out.join("poses.csv")).unwrap();
+    assert!(
+        csv.lines().count() > 1,
+        "poses collected before the node died are kept"
+    );
+    assert!(out.join("report.html").is_file());
+}
+
+#[test]
+fn a_campaign_runs_scenarios_times_seeds_in_shards() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = dir.path().join("c.toml");
+    std::fs::write(&campaign, "[criteria]\nmin_valid_fraction = 0.0\n\n[[run]]\nscenario = \"approach\"\nseeds = [1, 2, 3]\nframes = 6\n").unwrap();
+    let out = dir.path().join("c");
+    let o = hil(
+        &out,
+        &["--campaign", campaign.to_str().unwrap(), "--shard", "1/2"],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // shard 1 of 2 takes the second run only
+    assert!(
+        stdout.contains("approach-2")
+            && !stdout.contains("approach-1 ")
+            && !stdout.contains("approach-3"),
+        "{stdout}"
+    );
+    assert!(out.join("approach-2/report.html").is_file());
+    let o = hil(
+        &out,
+        &["--campaign", campaign.to_str().unwrap(), "--shard", "0/2"],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("approach-1")
+            && stdout.contains("approach-3")
+            && stdout.contains("totals per scenario"),
+        "{stdout}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("campaign.json")).unwrap()).unwrap();
+    assert_eq!(summary.as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn attached_to_a_running_node_two_runs_in_a_row_each_start_afresh() {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = nav_e2e::Prefix::new("attach");
+    // started together with the first run: the harness must wait for the node's command server
+    let _node = nav_e2e::ChildGuard(
+        Command::new(workspace_bin("nav-node"))
+            .current_dir(repo())
+            .args(["run", "--config", "deploy/config/nav-node.toml"])
+            .env("NAV_IOX_PREFIX", prefix.as_str())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    for k in 0..2 {
+        let out = dir.path().join(format!("run{k}"));
+        let o = hil(
+            &out,
+            &[
+                "--scenario",
+                "fly-around",
+                "--seed",
+                "44",
+                "--frames",
+                "8",
+                "--attach",
+                "--iox-prefix",
+                prefix.as_str(),
+            ],
+        );
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success(),
+            "run {k}: {stdout}\n{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let m = metrics(&out);
+        assert_eq!(m["frames"], 8, "run {k}");
+        // a reset before each run: the second run's seq 0 is not a sequence regression
+        assert_eq!(m["rejects"], 0, "run {k}: {m}");
+    }
+}
