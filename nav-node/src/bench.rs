@@ -9,6 +9,7 @@ use clap::Args;
 use nav_ipc::IpcConfig;
 use nav_msgs::*;
 use nav_node::config::Config;
+use nav_node::manifest::Manifest;
 use nav_node::pipeline::Pipeline;
 use nav_node::synthetic::synthetic_frame;
 use serde::Serialize;
@@ -19,7 +20,7 @@ pub struct BenchArgs {
     /// Configuration file.
     #[arg(long, default_value = "deploy/config/nav-node.toml")]
     config: PathBuf,
-    /// Frames measured (after 10 of warm-up).
+    /// Frames measured (after 10 of warm-up); p99.9 means something from 1000 on.
     #[arg(long, default_value_t = 500)]
     frames: usize,
     /// Backbone threads (1 or 2), overriding the config.
@@ -28,6 +29,16 @@ pub struct BenchArgs {
     /// Also measure frame transport (publish → receive, 456 KB frames) over iceoryx2.
     #[arg(long)]
     transport: bool,
+    /// Pin the measuring thread to this core (overrides the config's first pinned core).
+    #[arg(long)]
+    pin: Option<usize>,
+    /// Budget check against this frame period, ms (default: the config's deadline): margin per
+    /// stage and in total; exit code 3 when the total p99.9 does not fit.
+    #[arg(long)]
+    period_ms: Option<f64>,
+    /// This machine's peak GFLOP/s on one core, to report the fraction the backbones reach.
+    #[arg(long)]
+    peak_gflops: Option<f64>,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -42,8 +53,14 @@ pub struct StageStat {
     pub p50_us: u32,
     /// 99th percentile.
     pub p99_us: u32,
+    /// 99.9th percentile.
+    pub p999_us: u32,
     /// Maximum.
     pub max_us: u32,
+    /// Multiply-adds × 2 per frame from the manifest (backbones and recurrent step), else 0.
+    pub flops: u64,
+    /// `flops` over the median time, GFLOP/s (0 when `flops` is 0).
+    pub gflops_at_p50: f64,
 }
 
 /// Total latency, µs.
@@ -53,6 +70,8 @@ pub struct Total {
     pub p50_us: u32,
     /// 99th percentile.
     pub p99_us: u32,
+    /// 99.9th percentile.
+    pub p999_us: u32,
     /// Maximum.
     pub max_us: u32,
 }
@@ -74,6 +93,42 @@ pub struct Report {
     /// Transport send → receive with a spinning receiver (the hand-off alone), when measured.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub transport_polling: Option<Total>,
+    /// CPU time of the whole process per measured frame (all threads), µs.
+    pub cpu_us_per_frame: f64,
+    /// Peak resident set size of the process, KiB.
+    pub peak_rss_kib: u64,
+    /// Bytes of the model's ONNX files.
+    pub model_bytes: u64,
+    /// Budget check, when a period was given or the config has a deadline.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub budget: Option<Budget>,
+    /// The told peak and the fraction of it the backbones reach at their median.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak: Option<Peak>,
+}
+
+/// Per-frame budget against a period.
+#[derive(Debug, Clone, Serialize)]
+pub struct Budget {
+    /// Period, µs.
+    pub period_us: f64,
+    /// Per stage: its p99.9 as a fraction of the period.
+    pub stage_fraction_p999: Vec<(&'static str, f64)>,
+    /// Period minus the total p99.9, µs (negative: over budget).
+    pub margin_p999_us: f64,
+    /// Margin as a fraction of the period.
+    pub margin_fraction: f64,
+    /// The total p99.9 fits the period.
+    pub holds: bool,
+}
+
+/// Achieved against told peak.
+#[derive(Debug, Clone, Serialize)]
+pub struct Peak {
+    /// Told peak, GFLOP/s.
+    pub peak_gflops: f64,
+    /// RGB + depth backbone FLOPs over their summed medians, as a fraction of the peak.
+    pub backbone_fraction: f64,
 }
 
 const STAGES: [(&str, usize); 6] = [
@@ -85,18 +140,99 @@ const STAGES: [(&str, usize); 6] = [
     ("gate", NAV_STAGE_GATE),
 ];
 
-fn pct(v: &mut [u32]) -> (u32, u32, u32) {
+/// Nearest-rank percentiles (p50, p99, p99.9) and the maximum.
+fn pct(v: &mut [u32]) -> (u32, u32, u32, u32) {
     v.sort_unstable();
     let at = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
-    (at(0.5), at(0.99), v[v.len() - 1])
+    (at(0.5), at(0.99), at(0.999), v[v.len() - 1])
+}
+
+fn total(v: &mut [u32]) -> Total {
+    let (p50_us, p99_us, p999_us, max_us) = pct(v);
+    Total {
+        p50_us,
+        p99_us,
+        p999_us,
+        max_us,
+    }
+}
+
+/// CPU time of the process so far (all threads), µs.
+fn process_cpu_us() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    ts.tv_sec as f64 * 1e6 + ts.tv_nsec as f64 * 1e-3
+}
+
+/// Peak RSS of the process, KiB.
+fn peak_rss_kib() -> u64 {
+    // SAFETY: getrusage fills a zeroed rusage through a valid pointer
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) } != 0 {
+        return 0;
+    }
+    ru.ru_maxrss.max(0) as u64
+}
+
+/// FLOPs per frame of a stage from the manifest (files named rgb, depth, recurrent).
+fn stage_flops(m: &Manifest, stage: &str) -> u64 {
+    let file = match stage {
+        "rgb_backbone" => "rgb",
+        "depth_backbone" => "depth",
+        "recurrent" => "recurrent",
+        _ => return 0,
+    };
+    m.files.get(file).map_or(0, |f| f.flops)
+}
+
+/// Bytes of the manifest's ONNX files.
+fn model_bytes(m: &Manifest) -> u64 {
+    let dir = m.path.parent().unwrap_or(std::path::Path::new("."));
+    m.files
+        .values()
+        .filter_map(|f| std::fs::metadata(dir.join(&f.file)).ok())
+        .map(|md| md.len())
+        .sum()
+}
+
+/// The budget of `r` against `period_us`.
+pub fn budget(r: &Report, period_us: f64) -> Budget {
+    let margin = period_us - f64::from(r.total.p999_us);
+    Budget {
+        period_us,
+        stage_fraction_p999: r
+            .stages
+            .iter()
+            .map(|s| (s.name, f64::from(s.p999_us) / period_us))
+            .collect(),
+        margin_p999_us: margin,
+        margin_fraction: margin / period_us,
+        holds: margin >= 0.0,
+    }
 }
 
 /// Runs `frames` synthetic frames (after 10 of warm-up) and collects the stage latencies.
-pub fn measure(mut p: Pipeline, cfg: &Config, frames: usize) -> anyhow::Result<Report> {
+pub fn measure(
+    mut p: Pipeline,
+    cfg: &Config,
+    manifest: &Manifest,
+    frames: usize,
+) -> anyhow::Result<Report> {
     let mut per_stage: Vec<Vec<u32>> = vec![Vec::with_capacity(frames); STAGES.len()];
-    let mut total = Vec::with_capacity(frames);
+    let mut totals = Vec::with_capacity(frames);
     let inputs: Vec<_> = (0..4).map(|k| synthetic_frame(cfg, k)).collect();
+    let mut cpu_start = 0.0;
     for i in 0..frames + 10 {
+        if i == 10 {
+            cpu_start = process_cpu_us();
+        }
         let (mut h, payload) = inputs[i % inputs.len()].clone();
         h.seq = i as u64;
         h.t_ns = i as u64 * 100_000_000;
@@ -105,34 +241,43 @@ pub fn measure(mut p: Pipeline, cfg: &Config, frames: usize) -> anyhow::Result<R
             for (k, (_, idx)) in STAGES.iter().enumerate() {
                 per_stage[k].push(r.pose.latency_us[*idx]);
             }
-            total.push(r.pose.latency_us[NAV_STAGE_TOTAL]);
+            totals.push(r.pose.latency_us[NAV_STAGE_TOTAL]);
         }
     }
+    let cpu_us_per_frame = (process_cpu_us() - cpu_start) / frames as f64;
     let stages = STAGES
         .iter()
         .zip(per_stage.iter_mut())
         .map(|((name, _), v)| {
-            let (p50_us, p99_us, max_us) = pct(v);
+            let (p50_us, p99_us, p999_us, max_us) = pct(v);
+            let flops = stage_flops(manifest, name);
             StageStat {
                 name,
                 p50_us,
                 p99_us,
+                p999_us,
                 max_us,
+                flops,
+                gflops_at_p50: if flops == 0 || p50_us == 0 {
+                    0.0
+                } else {
+                    flops as f64 / (f64::from(p50_us) * 1e3)
+                },
             }
         })
         .collect();
-    let (p50_us, p99_us, max_us) = pct(&mut total);
     Ok(Report {
         stages,
-        total: Total {
-            p50_us,
-            p99_us,
-            max_us,
-        },
+        total: total(&mut totals),
         frames,
         threads: cfg.threads.backbones,
         transport: None,
         transport_polling: None,
+        cpu_us_per_frame,
+        peak_rss_kib: peak_rss_kib(),
+        model_bytes: model_bytes(manifest),
+        budget: None,
+        peak: None,
     })
 }
 
@@ -201,12 +346,7 @@ fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Total> {
         .map_err(|_| anyhow::anyhow!("sender thread panicked"))??;
     let mut lat = lat.split_off(10.min(lat.len()));
     anyhow::ensure!(!lat.is_empty(), "no frame received in the transport bench");
-    let (p50_us, p99_us, max_us) = pct(&mut lat);
-    Ok(Total {
-        p50_us,
-        p99_us,
-        max_us,
-    })
+    Ok(total(&mut lat))
 }
 
 /// `nav-node bench`.
@@ -216,50 +356,127 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         anyhow::ensure!(matches!(t, 1 | 2), "--threads {t}: must be 1 or 2");
         cfg.threads.backbones = t;
     }
-    if let Some(&core) = cfg.threads.pin_cores.first() {
-        nav_node::backbones::pin_current_thread(core);
+    if let Some(p) = a.period_ms {
+        anyhow::ensure!(
+            p.is_finite() && p > 0.0,
+            "--period-ms {p}: must be a positive number of milliseconds"
+        );
+    }
+    if let Some(g) = a.peak_gflops {
+        anyhow::ensure!(
+            g.is_finite() && g > 0.0,
+            "--peak-gflops {g}: must be a positive number"
+        );
+    }
+    if let Some(core) = a.pin.or(cfg.threads.pin_cores.first().copied()) {
+        anyhow::ensure!(
+            nav_node::backbones::pin_current_thread(core),
+            "--pin {core}: cannot pin to that core (this machine has {} cores)",
+            std::thread::available_parallelism().map_or(0, |n| n.get())
+        );
     }
     let pipeline = Pipeline::new(&cfg, &manifest)?;
-    let mut report = measure(pipeline, &cfg, a.frames.max(1))?;
+    let mut report = measure(pipeline, &cfg, &manifest, a.frames.max(1))?;
     if a.transport {
         report.transport = Some(transport(&cfg, a.frames.clamp(1, 2000), false)?);
         report.transport_polling = Some(transport(&cfg, a.frames.clamp(1, 2000), true)?);
     }
+    let period_us = a.period_ms.unwrap_or(cfg.timing.deadline_ms) * 1e3;
+    report.budget = Some(budget(&report, period_us));
+    if let Some(peak_gflops) = a.peak_gflops {
+        let backbones: Vec<_> = report
+            .stages
+            .iter()
+            .filter(|s| s.name.ends_with("_backbone"))
+            .collect();
+        let flops: u64 = backbones.iter().map(|s| s.flops).sum();
+        let us: u32 = backbones.iter().map(|s| s.p50_us).sum();
+        report.peak = Some(Peak {
+            peak_gflops,
+            backbone_fraction: flops as f64 / (f64::from(us.max(1)) * 1e3) / peak_gflops,
+        });
+    }
+    let holds = report.budget.as_ref().is_none_or(|b| b.holds);
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
+        print_report(&report, &manifest);
+    }
+    Ok(if holds {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
+    })
+}
+
+fn print_report(report: &Report, manifest: &Manifest) {
+    println!(
+        "nav-node bench: {} frames, {} backbone thread(s), model {}",
+        report.frames,
+        report.threads,
+        manifest.path.display()
+    );
+    println!(
+        "  {:<16} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
+        "stage", "p50 µs", "p99 µs", "p99.9 µs", "max µs", "MFLOP", "GFLOP/s"
+    );
+    for s in &report.stages {
+        let (mflop, rate) = if s.flops > 0 {
+            (
+                format!("{:.1}", s.flops as f64 / 1e6),
+                format!("{:.1}", s.gflops_at_p50),
+            )
+        } else {
+            (String::new(), String::new())
+        };
         println!(
-            "nav-node bench: {} frames, {} backbone thread(s), model {}",
-            report.frames,
-            report.threads,
-            manifest.path.display()
+            "  {:<16} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
+            s.name, s.p50_us, s.p99_us, s.p999_us, s.max_us, mflop, rate
         );
-        println!(
-            "  {:<16} {:>8} {:>8} {:>8}",
-            "stage", "p50 µs", "p99 µs", "max µs"
-        );
-        for s in &report.stages {
+    }
+    let t = &report.total;
+    println!(
+        "  {:<16} {:>8} {:>8} {:>8} {:>8}",
+        "total", t.p50_us, t.p99_us, t.p999_us, t.max_us
+    );
+    for (t, how) in [
+        (&report.transport, "event wake-up"),
+        (&report.transport_polling, "receiver spinning"),
+    ] {
+        if let Some(t) = t {
             println!(
-                "  {:<16} {:>8} {:>8} {:>8}",
-                s.name, s.p50_us, s.p99_us, s.max_us
+                "  {:<16} {:>8} {:>8} {:>8} {:>8}   send → receive, {how}",
+                "transport", t.p50_us, t.p99_us, t.p999_us, t.max_us
             );
         }
-        let t = &report.total;
-        println!(
-            "  {:<16} {:>8} {:>8} {:>8}",
-            "total", t.p50_us, t.p99_us, t.max_us
-        );
-        for (t, how) in [
-            (&report.transport, "event wake-up"),
-            (&report.transport_polling, "receiver spinning"),
-        ] {
-            if let Some(t) = t {
-                println!(
-                    "  {:<16} {:>8} {:>8} {:>8}   send → receive, {how}",
-                    "transport", t.p50_us, t.p99_us, t.max_us
-                );
-            }
-        }
     }
-    Ok(ExitCode::SUCCESS)
+    println!(
+        "  CPU {:.0} µs per frame (all threads), peak RSS {:.1} MiB, model files {:.2} MB",
+        report.cpu_us_per_frame,
+        report.peak_rss_kib as f64 / 1024.0,
+        report.model_bytes as f64 / 1e6
+    );
+    if let Some(p) = &report.peak {
+        println!(
+            "  backbones reach {:.1} % of the told peak of {} GFLOP/s",
+            100.0 * p.backbone_fraction,
+            p.peak_gflops
+        );
+    }
+    if let Some(b) = &report.budget {
+        let stages: Vec<String> = b
+            .stage_fraction_p999
+            .iter()
+            .filter(|(_, f)| *f >= 0.001)
+            .map(|(n, f)| format!("{n} {:.1} %", 100.0 * f))
+            .collect();
+        println!(
+            "  budget: period {:.1} ms; p99.9 per stage: {}; margin {:.0} µs ({:.0} %): {}",
+            b.period_us / 1e3,
+            stages.join(", "),
+            b.margin_p999_us,
+            100.0 * b.margin_fraction,
+            if b.holds { "holds" } else { "DOES NOT HOLD" }
+        );
+    }
 }

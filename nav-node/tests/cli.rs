@@ -92,3 +92,63 @@ fn check_names_the_file_key_and_value_of_a_fault() {
         }
     }
 }
+
+fn bench(args: &[&str]) -> (Option<i32>, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_nav-node"))
+        .args(["bench", "--config"])
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../deploy/config/nav-node.toml"
+        ))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn bench_json_has_the_keys_scripts_read_and_the_budget_sets_the_exit_code() {
+    let (code, out, err) = bench(&["--frames", "20", "--json", "--period-ms", "1000"]);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let names: Vec<&str> = v["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "validate",
+            "preprocess",
+            "rgb_backbone",
+            "depth_backbone",
+            "recurrent",
+            "gate"
+        ]
+    );
+    for k in ["p50_us", "p99_us", "p999_us", "max_us"] {
+        assert!(v["total"][k].as_u64().unwrap() > 0, "total.{k}");
+    }
+    assert_eq!(v["frames"], 20);
+    assert_eq!(v["threads"], 1);
+    // FLOPs per stage come from the manifest; the model files are the committed ones
+    assert_eq!(v["stages"][2]["flops"], 72_068_416);
+    assert!(v["model_bytes"].as_u64().unwrap() > 3_000_000);
+    assert!(v["peak_rss_kib"].as_u64().unwrap() > 1000);
+    assert!(v["cpu_us_per_frame"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["budget"]["holds"], true);
+    assert_eq!(v["budget"]["period_us"], 1_000_000.0);
+    // a period no CPU meets: the budget does not hold and the exit code says so
+    let (code, out, _) = bench(&["--frames", "5", "--period-ms", "0.001"]);
+    assert_eq!(code, Some(3), "{out}");
+    assert!(out.contains("DOES NOT HOLD"), "{out}");
+    let (code, _, err) = bench(&["--frames", "5", "--period-ms=-2"]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("--period-ms -2"), "{err}");
+}
