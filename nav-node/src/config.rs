@@ -174,6 +174,34 @@ pub struct LoggingConfig {
     pub warn_interval_ms: f64,
 }
 
+/// What the node does when a real-time setting is not permitted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnFailure {
+    /// Log a warning that says what was refused and how to permit it, and run without it.
+    #[default]
+    Warn,
+    /// Refuse to start (exit code 1) with the same message.
+    Stop,
+}
+
+/// `[realtime]`: process settings for a flight computer (all off by default).
+#[derive(Debug, Clone, Default, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RealtimeConfig {
+    /// Lock all current and future pages in memory (mlockall); needs `LimitMEMLOCK=infinity` or
+    /// CAP_IPC_LOCK.
+    #[serde(default)]
+    pub mlockall: bool,
+    /// SCHED_FIFO priority 1..=99 for the node's threads; 0 keeps the normal scheduler. Needs
+    /// CAP_SYS_NICE or `LimitRTPRIO`.
+    #[serde(default)]
+    pub sched_fifo_priority: u32,
+    /// When a setting (or the pinning of `[threads] pin_cores`) is not permitted.
+    #[serde(default)]
+    pub on_failure: OnFailure,
+}
+
 /// The whole configuration.
 #[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
@@ -195,6 +223,9 @@ pub struct Config {
     /// Services.
     #[serde(default)]
     pub services: ServicesConfig,
+    /// Real-time process settings.
+    #[serde(default)]
+    pub realtime: RealtimeConfig,
     /// Logging.
     pub logging: LoggingConfig,
     /// The file this was read from (not in the file).
@@ -296,6 +327,13 @@ impl Config {
             ));
         }
         positive("tracker.max_gap_ms", self.tracker.max_gap_ms)?;
+        if self.realtime.sched_fifo_priority > 99 {
+            return Err(bad(
+                "realtime.sched_fifo_priority",
+                self.realtime.sched_fifo_priority.to_string(),
+                "must be 0 (normal scheduling) or 1..=99",
+            ));
+        }
         positive("timing.deadline_ms", self.timing.deadline_ms)?;
         positive("timing.health_period_ms", self.timing.health_period_ms)?;
         positive("timing.input_stale_ms", self.timing.input_stale_ms)?;

@@ -17,6 +17,7 @@ pub mod inference;
 pub mod manifest;
 pub mod node;
 pub mod pipeline;
+pub mod realtime;
 pub mod recurrent;
 pub mod so3;
 pub mod synthetic;

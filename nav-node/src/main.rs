@@ -81,13 +81,18 @@ fn main() -> ExitCode {
 fn run(config: &Path) -> anyhow::Result<ExitCode> {
     let (cfg, manifest) = load(config)?;
     init_logging(&cfg);
-    if let Some(&core) = cfg.threads.pin_cores.first()
-        && !nav_node::backbones::pin_current_thread(core)
-    {
-        tracing::warn!(
-            core,
-            "could not pin the main thread (not permitted or no such core); continuing unpinned"
-        );
+    // before the models load: pages locked from here on, the backbone thread inherits the policy
+    let rt = nav_node::realtime::apply(&cfg).map_err(|r| {
+        anyhow::anyhow!(
+            "config {}: {r} (realtime.on_failure = \"stop\")",
+            cfg.path.display()
+        )
+    })?;
+    for d in &rt.done {
+        tracing::info!("real-time: {d}");
+    }
+    for r in &rt.refused {
+        tracing::warn!("real-time setting not applied, continuing without it: {r}");
     }
     tracing::info!(model = %manifest.path.display(), model_id = format!("{:016x}", manifest.model_id), "loading models");
     let pipeline = Pipeline::new(&cfg, &manifest)?;
@@ -155,6 +160,17 @@ fn check(config: &Path) -> anyhow::Result<ExitCode> {
         cfg.timing.health_period_ms,
         cfg.threads.backbones,
         ipc.prefix.as_deref().unwrap_or("(default)")
+    );
+    let rt = &cfg.realtime;
+    println!(
+        "realtime   mlockall {}, {}, pin cores {:?}; when refused: {:?}",
+        if rt.mlockall { "on" } else { "off" },
+        match rt.sched_fifo_priority {
+            0 => "normal scheduling".to_string(),
+            p => format!("SCHED_FIFO priority {p}"),
+        },
+        cfg.threads.pin_cores,
+        rt.on_failure
     );
     // the budget: load the models and time each stage on synthetic frames
     let pipeline = Pipeline::new(&cfg, &manifest)?;

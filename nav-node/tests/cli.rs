@@ -152,3 +152,82 @@ fn bench_json_has_the_keys_scripts_read_and_the_budget_sets_the_exit_code() {
     assert_eq!(code, Some(1));
     assert!(err.contains("--period-ms -2"), "{err}");
 }
+
+#[test]
+fn a_refused_real_time_setting_stops_the_node_when_told_and_says_which_and_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let manifest = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../models/flight/manifest.toml"
+    ))
+    .canonicalize()
+    .unwrap();
+    // no machine has core 1000: the pin is refused everywhere, so the test does not depend
+    // on the privileges it runs with
+    let text = default_config()
+        .replace(
+            "\"../../models/flight/manifest.toml\"",
+            &format!("{:?}", manifest.display().to_string()),
+        )
+        .replace("pin_cores = []", "pin_cores = [1000]")
+        .replace("on_failure = \"warn\"", "on_failure = \"stop\"");
+    let cfg = dir.path().join("rt.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_nav-node"))
+        .args(["run", "--config"])
+        .arg(&cfg)
+        .env(
+            "NAV_IOX_PREFIX",
+            format!("nav_cli_rt_{}", std::process::id()),
+        )
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("rt.toml") && err.contains("threads.pin_cores") && err.contains("core 1000"),
+        "{err}"
+    );
+    // and `check` shows what is configured
+    let (ok, out, _) = check(&cfg);
+    assert!(ok);
+    assert!(
+        out.contains("realtime   mlockall off") && out.contains("Stop"),
+        "{out}"
+    );
+}
+
+#[test]
+fn every_profile_in_deploy_config_passes_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .canonicalize()
+        .unwrap();
+    let models = root.join("models");
+    let iox = root.join("deploy/iceoryx2/iceoryx2.toml");
+    let mut seen = 0;
+    for e in std::fs::read_dir(root.join("deploy/config")).unwrap() {
+        let path = e.unwrap().path();
+        if path.extension().is_none_or(|x| x != "toml") {
+            continue;
+        }
+        // the flight profile names the installed paths (deploy/install.sh): point them at the
+        // repository, and pin nothing (this machine may not have cores 2 and 3)
+        let text = std::fs::read_to_string(&path)
+            .unwrap()
+            .replace("\"../../models/", &format!("\"{}/", models.display()))
+            .replace("/usr/share/nav-node/models", &models.display().to_string())
+            .replace("/etc/nav/iceoryx2.toml", &iox.display().to_string())
+            .replace("pin_cores = [2, 3]", "pin_cores = []");
+        let cfg = dir.path().join(path.file_name().unwrap());
+        std::fs::write(&cfg, text).unwrap();
+        let (ok, out, err) = check(&cfg);
+        assert!(ok, "{}: {err}", path.display());
+        assert!(out.contains("sha256 ok"), "{out}");
+        seen += 1;
+    }
+    assert!(
+        seen >= 3,
+        "nav-node.toml, nav-node-hil.toml, nav-node-flight.toml"
+    );
+}

@@ -364,3 +364,41 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod deploy_config {
+    use super::*;
+
+    /// `deploy/iceoryx2/iceoryx2.toml` loads, carries the deployment's choices, and serves the
+    /// contract's services (with its root path moved to a temporary folder for the test).
+    #[test]
+    fn the_deployment_iceoryx2_config_loads_and_serves_the_contract() {
+        let file = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../deploy/iceoryx2/iceoryx2.toml"
+        );
+        let text = std::fs::read_to_string(file).unwrap();
+        let c: Config = toml::from_str(&text).unwrap();
+        assert_eq!(c.global.root_path().to_string(), "/run/iceoryx2/");
+        assert_eq!(c.global.prefix.to_string(), "nav_");
+        let dir = std::env::temp_dir().join(format!("nav_ipc_cfg_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let moved = dir.join("iceoryx2.toml");
+        std::fs::write(
+            &moved,
+            text.replace("/run/iceoryx2/", &format!("{}/", dir.display())),
+        )
+        .unwrap();
+        let ipc = IpcConfig {
+            prefix: Some(format!("nav_ipc_cfg_{}_", std::process::id())),
+            config_file: Some(moved),
+        };
+        let node = ipc.node("cfg-test").unwrap();
+        frames(&node).unwrap();
+        pose(&node).unwrap();
+        health(&node).unwrap();
+        command(&node).unwrap();
+        drop(node);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
