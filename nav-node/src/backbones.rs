@@ -82,7 +82,7 @@ impl Backbones {
                             let mut s = shared.lock().expect("depth side lock");
                             let t = Instant::now();
                             let DepthSide { stage, out, result } = &mut *s;
-                            *result = stage.run(&mut [out.as_mut_slice()]).map(|_| elapsed_us(t));
+                            *result = depth_backbone(stage, out).map(|_| elapsed_us(t));
                         }
                         if done_tx.send(()).is_err() {
                             return;
@@ -125,7 +125,7 @@ impl Backbones {
         if let Some(w) = &self.worker {
             w.go.send(true).expect("depth backbone thread alive");
             let t = Instant::now();
-            let rgb_res = self.rgb.run(&mut [rgb_out]);
+            let rgb_res = rgb_backbone(&mut self.rgb, rgb_out);
             let rgb_us = elapsed_us(t);
             w.done.recv().expect("depth backbone thread alive");
             rgb_res?;
@@ -135,16 +135,28 @@ impl Backbones {
             Ok((rgb_us, depth_us))
         } else {
             let t = Instant::now();
-            self.rgb.run(&mut [rgb_out])?;
+            rgb_backbone(&mut self.rgb, rgb_out)?;
             let rgb_us = elapsed_us(t);
             let mut s = self.depth.lock().expect("depth side lock");
             let t = Instant::now();
             let DepthSide { stage, out, .. } = &mut *s;
-            stage.run(&mut [out.as_mut_slice()])?;
+            depth_backbone(stage, out)?;
             depth_out.copy_from_slice(out);
             Ok((rgb_us, elapsed_us(t)))
         }
     }
+}
+
+// One named function per stage, never inlined, so that profilers (deploy/instructions.sh) can
+// attribute instructions to it.
+#[inline(never)]
+fn rgb_backbone(stage: &mut Stage, out: &mut [f32]) -> Result<(), ModelError> {
+    stage.run(&mut [out])
+}
+
+#[inline(never)]
+fn depth_backbone(stage: &mut Stage, out: &mut [f32]) -> Result<(), ModelError> {
+    stage.run(&mut [out])
 }
 
 fn elapsed_us(t: Instant) -> u32 {

@@ -39,6 +39,9 @@ pub struct BenchArgs {
     /// This machine's peak GFLOP/s on one core, to report the fraction the backbones reach.
     #[arg(long)]
     peak_gflops: Option<f64>,
+    /// Write a histogram of the per-frame total latency as an SVG file.
+    #[arg(long)]
+    histogram: Option<PathBuf>,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -105,7 +108,14 @@ pub struct Report {
     /// The told peak and the fraction of it the backbones reach at their median.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub peak: Option<Peak>,
+    /// The per-frame totals, for the histogram.
+    #[serde(skip)]
+    pub samples: Samples,
 }
+
+/// Per-frame total latencies, µs, in frame order (not serialised).
+#[derive(Debug, Clone, Default)]
+pub struct Samples(pub Vec<u32>);
 
 /// Per-frame budget against a period.
 #[derive(Debug, Clone, Serialize)]
@@ -268,6 +278,7 @@ pub fn measure(
         .collect();
     Ok(Report {
         stages,
+        samples: Samples(totals.clone()),
         total: total(&mut totals),
         frames,
         threads: cfg.threads.backbones,
@@ -396,6 +407,10 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             backbone_fraction: flops as f64 / (f64::from(us.max(1)) * 1e3) / peak_gflops,
         });
     }
+    if let Some(path) = &a.histogram {
+        std::fs::write(path, histogram_svg(&report, &manifest))
+            .map_err(|e| anyhow::anyhow!("--histogram {}: {e}", path.display()))?;
+    }
     let holds = report.budget.as_ref().is_none_or(|b| b.holds);
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -407,6 +422,79 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(3)
     })
+}
+
+/// A self-contained SVG histogram of the per-frame total latency, with p50, p99 and p99.9
+/// marked and the budget's period when it is inside the range.
+pub fn histogram_svg(r: &Report, manifest: &Manifest) -> String {
+    use std::fmt::Write;
+    let v = &r.samples.0;
+    let (w, h, left, bottom, top) = (720.0, 320.0, 60.0, 40.0, 40.0);
+    let lo = f64::from(v.iter().copied().min().unwrap_or(0));
+    let hi = f64::from(v.iter().copied().max().unwrap_or(1)).max(lo + 1.0);
+    let bins = 60usize;
+    let mut counts = vec![0u32; bins];
+    for &x in v {
+        let b = ((f64::from(x) - lo) / (hi - lo) * bins as f64) as usize;
+        counts[b.min(bins - 1)] += 1;
+    }
+    let cmax = f64::from(counts.iter().copied().max().unwrap_or(1).max(1));
+    let (pw, ph) = (w - left - 20.0, h - bottom - top);
+    let x_of = |us: f64| left + (us - lo) / (hi - lo) * pw;
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = write!(
+        s,
+        r#"<rect width="{w}" height="{h}" fill="white"/><text x="{left}" y="20">nav-node bench: total latency per frame, {} frames, {} backbone thread(s), {}</text>"#,
+        r.frames, r.threads, manifest.name
+    );
+    for (i, &c) in counts.iter().enumerate() {
+        let bh = f64::from(c) / cmax * ph;
+        let x = left + i as f64 * pw / bins as f64;
+        let _ = write!(
+            s,
+            r##"<rect x="{x:.1}" y="{:.1}" width="{:.1}" height="{bh:.1}" fill="#4a78c2"/>"##,
+            top + ph - bh,
+            pw / bins as f64 - 1.0
+        );
+    }
+    let mut marks = vec![
+        ("p50", f64::from(r.total.p50_us)),
+        ("p99", f64::from(r.total.p99_us)),
+        ("p99.9", f64::from(r.total.p999_us)),
+    ];
+    if let Some(b) = &r.budget
+        && b.period_us <= hi
+    {
+        marks.push(("period", b.period_us));
+    }
+    for (k, (name, us)) in marks.iter().enumerate() {
+        let x = x_of(*us);
+        // labels near the right edge go to the left of their line
+        let (tx, anchor) = if x > w - 120.0 {
+            (x - 3.0, "end")
+        } else {
+            (x + 3.0, "start")
+        };
+        let _ = write!(
+            s,
+            r##"<line x1="{x:.1}" y1="{top}" x2="{x:.1}" y2="{:.1}" stroke="#c23b22" stroke-dasharray="4 3"/><text x="{tx:.1}" y="{:.1}" text-anchor="{anchor}" fill="#c23b22">{name} {us:.0} µs</text>"##,
+            top + ph,
+            top + 14.0 + 14.0 * k as f64
+        );
+    }
+    let _ = write!(
+        s,
+        r#"<line x1="{left}" y1="{0:.1}" x2="{1:.1}" y2="{0:.1}" stroke="black"/><text x="{left}" y="{2:.1}">{lo:.0} µs</text><text x="{1:.1}" y="{2:.1}" text-anchor="end">{hi:.0} µs</text><text x="{3:.1}" y="{2:.1}" text-anchor="middle">frame received → pose, µs (frames per bin, highest bin {cmax:.0})</text></svg>"#,
+        top + ph,
+        left + pw,
+        top + ph + 20.0,
+        left + pw / 2.0
+    );
+    s
 }
 
 fn print_report(report: &Report, manifest: &Manifest) {

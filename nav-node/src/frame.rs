@@ -189,6 +189,7 @@ fn plane_end(p: &ImagePlane, bpp: u64) -> u64 {
 }
 
 /// Checks a header and its payload length against `geo` and the wire contract.
+#[inline(never)]
 pub fn check_header(h: &FrameHeader, payload_len: usize, geo: &Geometry) -> Result<(), FrameFault> {
     if h.layout_version != NAV_LAYOUT_VERSION {
         return Err(FrameFault::LayoutVersion {
@@ -307,6 +308,7 @@ impl RgbCoeffs {
 
 /// Converts the RGB plane into the backbone's 1×3×h×w tensor (h, w the plane's size divided by
 /// the downsampling); rejects a blank image.
+#[inline(never)]
 pub fn preprocess_rgb(
     payload: &[u8],
     p: &ImagePlane,
@@ -366,6 +368,7 @@ pub fn preprocess_rgb(
 /// Converts the depth plane into the backbone's 1×1×h×w tensor (the maximum of each
 /// downsampling block; valid depths are > 0); rejects non-finite or implausible values and a
 /// map with too little depth.
+#[inline(never)]
 pub fn preprocess_depth(
     payload: &[u8],
     p: &ImagePlane,

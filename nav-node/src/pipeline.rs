@@ -227,6 +227,7 @@ impl Pipeline {
     }
 
     /// One LSTM step from `self.state` (or from zero) into `self.next` and `self.pose12`.
+    #[inline(never)]
     fn step(&mut self, from_zero: bool) -> Result<(), ModelError> {
         let src = if from_zero { &self.zero } else { &self.state };
         self.recurrent.input_mut(0).copy_from_slice(&self.features);
@@ -252,6 +253,7 @@ impl Pipeline {
 
     /// Gates the raw estimate in `self.pose12`: the projected rotation and t when accepted,
     /// with the residuals ‖RᵀR − I‖_F and det R of the raw block.
+    #[inline(never)]
     fn gate(&self, t_ns: u64) -> (Result<Accepted, GateVerdict>, f64, f64) {
         let m = so3::rotation_from_head(&self.pose12);
         let res = so3::residuals(&m);

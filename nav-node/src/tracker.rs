@@ -114,6 +114,7 @@ impl Tracker {
     }
 
     /// Checks a frame's seq and time against the previous frame's and records them.
+    #[inline(never)]
     pub fn check_sequence(&mut self, seq: u64, t_ns: u64) -> Sequence {
         let verdict = match (self.last_seq, self.last_t_ns) {
             (Some(s), _) if seq == s => return Sequence::Reject(FrameFault::SeqRepeat { seq }),

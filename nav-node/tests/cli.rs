@@ -112,8 +112,23 @@ fn bench(args: &[&str]) -> (Option<i32>, String, String) {
 
 #[test]
 fn bench_json_has_the_keys_scripts_read_and_the_budget_sets_the_exit_code() {
-    let (code, out, err) = bench(&["--frames", "20", "--json", "--period-ms", "1000"]);
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("latency.svg");
+    let (code, out, err) = bench(&[
+        "--frames",
+        "20",
+        "--json",
+        "--period-ms",
+        "1000",
+        "--histogram",
+        svg.to_str().unwrap(),
+    ]);
     assert_eq!(code, Some(0), "{err}");
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        plot.starts_with("<svg") && plot.contains("p99.9") && plot.ends_with("</svg>"),
+        "{plot}"
+    );
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     let names: Vec<&str> = v["stages"]
         .as_array()

@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Instructions per frame per stage of nav-node's pipeline, counted by callgrind (valgrind):
+# figures that stay the same on a noisy machine and carry over to another CPU by its clock and
+# IPC (time ≈ instructions / (IPC × clock)). About 10 minutes: every stage is counted in its own
+# run, twice (F1 and F2 frames), and the difference divided by F2 − F1, so model loading,
+# warm-up and the bench's own work cancel out.
+#
+#   deploy/instructions.sh [CONFIG]      # default deploy/config/nav-node.toml; output in target/instructions/
+set -euo pipefail
+cd "$(dirname "$0")/.."
+config=${1:-deploy/config/nav-node.toml}
+bin=target/release/nav-node
+out=target/instructions
+F1=${F1:-5}
+F2=${F2:-25}
+command -v valgrind >/dev/null || { echo "instructions: valgrind missing (apt-get install valgrind)" >&2; exit 1; }
+[ -x "$bin" ] || cargo build --release -p nav-node
+mkdir -p "$out"
+# stage name, then the function(s) whose inclusive instructions make it (never inlined; see the
+# #[inline(never)] markers in nav-node/src)
+stages=(
+  "validate:nav_node::frame::check_header,nav_node::tracker::Tracker::check_sequence"
+  "preprocess:nav_node::frame::preprocess_rgb,nav_node::frame::preprocess_depth"
+  "rgb_backbone:nav_node::backbones::rgb_backbone"
+  "depth_backbone:nav_node::backbones::depth_backbone"
+  "recurrent:nav_node::pipeline::Pipeline::step"
+  "gate:nav_node::pipeline::Pipeline::gate"
+  "total:nav_node::pipeline::Pipeline::process"
+)
+count() { # functions (comma-separated), frames → instructions collected inside them
+  local args=() f
+  IFS=, read -ra fns <<< "$1"
+  for f in "${fns[@]}"; do args+=("--toggle-collect=$f"); done
+  valgrind --tool=callgrind --collect-atstart=no "${args[@]}" --callgrind-out-file="$out/cg.out" \
+    "$bin" bench --config "$config" --frames "$2" --threads 1 --period-ms 1000000 >/dev/null 2>"$out/valgrind.log"
+  sed -n 's/.*Collected : \([0-9]*\).*/\1/p' "$out/valgrind.log"
+}
+printf '%-16s %16s\n' stage "instructions/frame" | tee "$out/instructions.txt"
+for s in "${stages[@]}"; do
+  name=${s%%:*}
+  a=$(count "${s#*:}" "$F1")
+  b=$(count "${s#*:}" "$F2")
+  printf '%-16s %16d\n' "$name" $(( (b - a) / (F2 - F1) )) | tee -a "$out/instructions.txt"
+done
+echo "instructions: $out/instructions.txt (callgrind, --threads 1, $config)"
