@@ -85,6 +85,21 @@ pub fn apply(cfg: &Config) -> Result<Applied, Refused> {
             });
         }
     }
+    // the second backbone thread pins itself when it starts; a core it cannot have is known now
+    if let Some(&core) = cfg.threads.pin_cores.get(1)
+        && cfg.threads.backbones == 2
+    {
+        let allowed = core_affinity::get_core_ids().unwrap_or_default();
+        if !allowed.iter().any(|c| c.id == core) {
+            out.refused.push(Refused {
+                setting: "threads.pin_cores".into(),
+                message: format!(
+                    "cannot pin the second backbone thread to core {core} (cores allowed here: {:?})",
+                    allowed.iter().map(|c| c.id).collect::<Vec<_>>()
+                ),
+            });
+        }
+    }
     if rt.on_failure == OnFailure::Stop
         && let Some(r) = out.refused.first()
     {

@@ -210,6 +210,27 @@ fn a_refused_real_time_setting_stops_the_node_when_told_and_says_which_and_why()
         out.contains("realtime   mlockall off") && out.contains("Stop"),
         "{out}"
     );
+    // the second backbone thread's core is checked before it starts too
+    let text = std::fs::read_to_string(&cfg)
+        .unwrap()
+        .replace("pin_cores = [1000]", "pin_cores = [0, 1000]")
+        .replace("backbones = 1", "backbones = 2");
+    std::fs::write(&cfg, text).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_nav-node"))
+        .args(["run", "--config"])
+        .arg(&cfg)
+        .env(
+            "NAV_IOX_PREFIX",
+            format!("nav_cli_rt2_{}", std::process::id()),
+        )
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("second backbone thread") && err.contains("core 1000"),
+        "{err}"
+    );
 }
 
 #[test]
