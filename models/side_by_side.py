@@ -27,7 +27,9 @@ STAGES = {"rgb": "rgb_backbone", "depth": "depth_backbone", "recurrent": "recurr
 
 def percentiles(us):
     v = np.sort(np.asarray(us))
-    at = lambda q: float(v[min(len(v), max(1, int(np.ceil(q * len(v))))) - 1])  # nearest rank, as nav-node
+    def at(q):  # nearest rank, as nav-node bench
+        return float(v[min(len(v), max(1, int(np.ceil(q * len(v))))) - 1])
+
     return at(0.5), at(0.99)
 
 
@@ -39,7 +41,7 @@ def ort_stage(path, golden, frames):
     opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     sess = ort.InferenceSession(path, opts, providers=["CPUExecutionProvider"])
     g = np.load(golden)
-    feed = {i.name: g[i.name][:1] if g[i.name].shape[0] > 1 and i.shape[0] == 1 else g[i.name] for i in sess.get_inputs()}
+    feed = {i.name: g[i.name] for i in sess.get_inputs()}  # golden inputs have the model's shapes
     for _ in range(10):
         sess.run(None, feed)
     us = []

@@ -60,7 +60,7 @@ class RGBBackbone(nn.Module):
 class DepthBackbone(nn.Module):
     """141x203 depth -> features. A 2x2 max pool first (plenoptic depth is coarse; max keeps
     sparse valid pixels, which are all > 0, over the 0 of the holes), then four stride-2 3x3
-    convolutions: about 9 MFLOP."""
+    convolutions: about 10 MFLOP."""
 
     def __init__(self, features=96):
         super().__init__()

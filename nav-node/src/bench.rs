@@ -108,14 +108,10 @@ pub struct Report {
     /// The told peak and the fraction of it the backbones reach at their median.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub peak: Option<Peak>,
-    /// The per-frame totals, for the histogram.
+    /// The per-frame totals in frame order, µs, for the histogram (not in the JSON).
     #[serde(skip)]
-    pub samples: Samples,
+    pub samples: Vec<u32>,
 }
-
-/// Per-frame total latencies, µs, in frame order (not serialised).
-#[derive(Debug, Clone, Default)]
-pub struct Samples(pub Vec<u32>);
 
 /// Per-frame budget against a period.
 #[derive(Debug, Clone, Serialize)]
@@ -278,7 +274,7 @@ pub fn measure(
         .collect();
     Ok(Report {
         stages,
-        samples: Samples(totals.clone()),
+        samples: totals.clone(),
         total: total(&mut totals),
         frames,
         threads: cfg.threads.backbones,
@@ -428,7 +424,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
 /// marked and the budget's period when it is inside the range.
 pub fn histogram_svg(r: &Report, manifest: &Manifest) -> String {
     use std::fmt::Write;
-    let v = &r.samples.0;
+    let v = &r.samples;
     let (w, h, left, bottom, top) = (720.0, 320.0, 60.0, 40.0, 40.0);
     let lo = f64::from(v.iter().copied().min().unwrap_or(0));
     let hi = f64::from(v.iter().copied().max().unwrap_or(1)).max(lo + 1.0);

@@ -1,4 +1,6 @@
-//! `nav-node check`: explains what it resolved, and names the file, key and value of a fault.
+//! The nav-node command line: `check` explains what it resolved and names the file, key and
+//! value of a fault; `bench` prints what scripts read and sets its exit code by the budget;
+//! `run` refuses real-time settings it cannot have when told to.
 
 use std::path::Path;
 use std::process::Command;
@@ -9,6 +11,43 @@ fn default_config() -> String {
         "/../deploy/config/nav-node.toml"
     ))
     .unwrap()
+}
+
+fn flight_manifest() -> String {
+    Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../models/flight/manifest.toml"
+    ))
+    .canonicalize()
+    .unwrap()
+    .display()
+    .to_string()
+}
+
+/// The default configuration with the flight manifest as an absolute path, so that a copy of it
+/// in a temporary folder still finds the model.
+fn default_config_anywhere() -> String {
+    default_config().replace(
+        "\"../../models/flight/manifest.toml\"",
+        &format!("{:?}", flight_manifest()),
+    )
+}
+
+/// `nav-node run --config cfg` on a private prefix, expected to stop by itself: exit code, stderr.
+fn run_until_exit(cfg: &Path, prefix: &str) -> (Option<i32>, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_nav-node"))
+        .args(["run", "--config"])
+        .arg(cfg)
+        .env(
+            "NAV_IOX_PREFIX",
+            format!("nav_cli_{prefix}_{}", std::process::id()),
+        )
+        .output()
+        .unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
 }
 
 fn check(config: &Path) -> (bool, String, String) {
@@ -46,23 +85,12 @@ fn check_prints_the_resolved_setup_and_the_budget() {
 #[test]
 fn check_names_the_file_key_and_value_of_a_fault() {
     let dir = tempfile::tempdir().unwrap();
-    let manifest = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../models/flight/manifest.toml"
-    ))
-    .canonicalize()
-    .unwrap();
-    let base = default_config().replace(
-        "\"../../models/flight/manifest.toml\"",
-        &format!("{:?}", manifest.display().to_string()),
-    );
+    let manifest = flight_manifest();
+    let base = default_config_anywhere();
     let cases = [
         (
             "missing.toml",
-            base.replace(
-                &format!("{:?}", manifest.display().to_string()),
-                "\"/nonexistent/manifest.toml\"",
-            ),
+            base.replace(&format!("{manifest:?}"), "\"/nonexistent/manifest.toml\""),
             vec!["/nonexistent/manifest.toml"],
         ),
         (
@@ -171,34 +199,15 @@ fn bench_json_has_the_keys_scripts_read_and_the_budget_sets_the_exit_code() {
 #[test]
 fn a_refused_real_time_setting_stops_the_node_when_told_and_says_which_and_why() {
     let dir = tempfile::tempdir().unwrap();
-    let manifest = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../models/flight/manifest.toml"
-    ))
-    .canonicalize()
-    .unwrap();
     // no machine has core 1000: the pin is refused everywhere, so the test does not depend
     // on the privileges it runs with
-    let text = default_config()
-        .replace(
-            "\"../../models/flight/manifest.toml\"",
-            &format!("{:?}", manifest.display().to_string()),
-        )
+    let text = default_config_anywhere()
         .replace("pin_cores = []", "pin_cores = [1000]")
         .replace("on_failure = \"warn\"", "on_failure = \"stop\"");
     let cfg = dir.path().join("rt.toml");
-    std::fs::write(&cfg, text).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_nav-node"))
-        .args(["run", "--config"])
-        .arg(&cfg)
-        .env(
-            "NAV_IOX_PREFIX",
-            format!("nav_cli_rt_{}", std::process::id()),
-        )
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    std::fs::write(&cfg, &text).unwrap();
+    let (code, err) = run_until_exit(&cfg, "rt");
+    assert_eq!(code, Some(1), "{err}");
     assert!(
         err.contains("rt.toml") && err.contains("threads.pin_cores") && err.contains("core 1000"),
         "{err}"
@@ -211,22 +220,12 @@ fn a_refused_real_time_setting_stops_the_node_when_told_and_says_which_and_why()
         "{out}"
     );
     // the second backbone thread's core is checked before it starts too
-    let text = std::fs::read_to_string(&cfg)
-        .unwrap()
+    let text = text
         .replace("pin_cores = [1000]", "pin_cores = [0, 1000]")
         .replace("backbones = 1", "backbones = 2");
     std::fs::write(&cfg, text).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_nav-node"))
-        .args(["run", "--config"])
-        .arg(&cfg)
-        .env(
-            "NAV_IOX_PREFIX",
-            format!("nav_cli_rt2_{}", std::process::id()),
-        )
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    let (code, err) = run_until_exit(&cfg, "rt2");
+    assert_eq!(code, Some(1), "{err}");
     assert!(
         err.contains("second backbone thread") && err.contains("core 1000"),
         "{err}"

@@ -375,7 +375,7 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
             }
         },
     };
-    let frames_before = last_health.map_or(0, |h| h.deadline_misses);
+    let deadline_misses_before = last_health.map_or(0, |h| h.deadline_misses);
     let mut hooks = Hooks {
         poses: BTreeMap::new(),
         node: process.as_mut(),
@@ -451,9 +451,10 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
             recomputes: p.recompute_count,
         });
     }
-    let mut metrics = score(&records, s.speedplus, 0.2);
-    metrics.deadline_misses =
-        last_health.map_or(0, |h| h.deadline_misses.saturating_sub(frames_before));
+    let mut metrics = score(&records, s.speedplus, crate::score::RANGE_BIN_M);
+    metrics.deadline_misses = last_health.map_or(0, |h| {
+        h.deadline_misses.saturating_sub(deadline_misses_before)
+    });
     let missing = rec.frame_count().saturating_sub(records.len() as u64);
     if missing > 0 && error.is_none() {
         error = Some(format!(
@@ -540,6 +541,12 @@ pub struct CampaignEntry {
     pub frames: Option<usize>,
 }
 
+/// The name of a run from a file: its stem, or `fallback` for a path without one.
+pub fn run_name(path: &Path, fallback: &str) -> String {
+    path.file_stem()
+        .map_or_else(|| fallback.to_owned(), |s| s.to_string_lossy().into_owned())
+}
+
 /// Expands a campaign into runs under `out`, then keeps shard `index` of `count`.
 pub fn campaign_runs(
     path: &Path,
@@ -564,6 +571,7 @@ pub fn campaign_runs(
             path.display(),
             k + 1
         );
+        let mut group: Vec<(String, HilSource)> = Vec::new();
         if let Some(name) = &e.scenario {
             let kind = crate::scenario::ScenarioKind::from_name(name).ok_or_else(|| {
                 anyhow::anyhow!(
@@ -579,45 +587,35 @@ pub fn campaign_runs(
                 k + 1
             );
             for &seed in &e.seeds {
-                let name = format!("{name}-{seed}");
-                runs.push(HilRun {
-                    out: out.join(&name),
-                    name,
-                    source: HilSource::Render(PoseSource::Scenario {
-                        kind,
-                        seed,
-                        frames: e.frames,
-                        rate_hz: crate::scenario::DEFAULT_RATE_HZ,
-                    }),
-                    scene: SceneOptions::default(),
+                let source = HilSource::Render(PoseSource::Scenario {
+                    kind,
+                    seed,
+                    frames: e.frames,
+                    rate_hz: crate::scenario::DEFAULT_RATE_HZ,
                 });
+                group.push((format!("{name}-{seed}"), source));
             }
         } else if let Some(t) = &e.trajectory {
             let p = base.join(t);
-            let name = p
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| format!("trajectory-{k}"));
-            runs.push(HilRun {
-                out: out.join(&name),
-                name,
-                source: HilSource::Render(PoseSource::Trajectory {
-                    path: p,
-                    frames: e.frames,
-                    seed: 0,
-                }),
-                scene: SceneOptions::default(),
+            let source = HilSource::Render(PoseSource::Trajectory {
+                path: p.clone(),
+                frames: e.frames,
+                seed: 0,
             });
+            group.push((run_name(&p, "trajectory"), source));
         } else if let Some(r) = &e.recording {
             let p = base.join(r);
-            let name = p
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| format!("recording-{k}"));
+            group.push((run_name(&p, "recording"), HilSource::Recording(p)));
+        }
+        for (mut name, source) in group {
+            // two files with one stem (or a run listed twice) must not share an output folder
+            if runs.iter().any(|r: &HilRun| r.name == name) {
+                name = format!("{name}-{}", runs.len() + 1);
+            }
             runs.push(HilRun {
                 out: out.join(&name),
                 name,
-                source: HilSource::Recording(p),
+                source,
                 scene: SceneOptions::default(),
             });
         }
@@ -705,4 +703,62 @@ pub fn summary_table(outcomes: &[HilOutcome]) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn campaign_runs_get_one_output_folder_each() {
+        let file: CampaignFile = toml::from_str(
+            "[[run]]\nscenario = \"tumble\"\nseeds = [3, 4]\n\n\
+             [[run]]\ntrajectory = \"a/pass.csv\"\n\n[[run]]\ntrajectory = \"b/pass.csv\"\n",
+        )
+        .unwrap();
+        let runs = campaign_runs(
+            Path::new("/c/campaign.toml"),
+            &file,
+            Path::new("/out"),
+            (0, 1),
+        )
+        .unwrap();
+        let names: Vec<&str> = runs.iter().map(|r| r.name.as_str()).collect();
+        assert_eq!(names, ["tumble-3", "tumble-4", "pass", "pass-4"]);
+        let mut outs: Vec<_> = runs.iter().map(|r| r.out.clone()).collect();
+        outs.dedup();
+        assert_eq!(outs.len(), 4, "no two runs write into one folder");
+        // shards split the same list
+        let odd = campaign_runs(
+            Path::new("/c/campaign.toml"),
+            &file,
+            Path::new("/out"),
+            (1, 2),
+        )
+        .unwrap();
+        assert_eq!(
+            odd.iter().map(|r| r.name.as_str()).collect::<Vec<_>>(),
+            ["tumble-4", "pass-4"]
+        );
+    }
+
+    #[test]
+    fn a_campaign_entry_with_two_sources_or_an_unknown_scenario_is_named() {
+        let both: CampaignFile =
+            toml::from_str("[[run]]\nscenario = \"tumble\"\nseeds = [1]\nrecording = \"x.mcap\"\n")
+                .unwrap();
+        let e = campaign_runs(Path::new("c.toml"), &both, Path::new("o"), (0, 1))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("c.toml") && e.contains("run 1") && e.contains("exactly one"),
+            "{e}"
+        );
+        let unknown: CampaignFile =
+            toml::from_str("[[run]]\nscenario = \"spiral\"\nseeds = [1]\n").unwrap();
+        let e = campaign_runs(Path::new("c.toml"), &unknown, Path::new("o"), (0, 1))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown scenario `spiral`"), "{e}");
+    }
 }

@@ -425,7 +425,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 e_t: a.speedplus_e_t,
                 e_q_deg: a.speedplus_e_q_deg,
             };
-            let m = sim_feeder::score::score(&recs, plus, 0.2);
+            let m = sim_feeder::score::score(&recs, plus, sim_feeder::score::RANGE_BIN_M);
             println!("{}", serde_json::to_string_pretty(&m)?);
             Ok(ExitCode::SUCCESS)
         }
@@ -604,10 +604,7 @@ fn hil(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
                 frames: a.frames,
                 seed: a.seed.unwrap_or(0),
             };
-            let name = t
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
+            let name = sim_feeder::hil::run_name(t, "trajectory");
             (
                 vec![HilRun {
                     name,
@@ -619,10 +616,7 @@ fn hil(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             )
         }
         (None, None, None, Some(r)) => {
-            let name = r
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
+            let name = sim_feeder::hil::run_name(r, "recording");
             (
                 vec![HilRun {
                     name,

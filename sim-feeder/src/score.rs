@@ -178,6 +178,9 @@ fn mean(v: &[f64]) -> f64 {
     }
 }
 
+/// Width of the range bins of the reports and metrics.json, m (the envelope spans 1.4–2.6 m).
+pub const RANGE_BIN_M: f64 = 0.2;
+
 /// Scores `records` (any order). Range bins are `bin_m` wide from 0.
 pub fn score(records: &[FrameRecord], plus: SpeedPlus, bin_m: f64) -> Metrics {
     let valid: Vec<&FrameRecord> = records.iter().filter(|r| r.valid).collect();
