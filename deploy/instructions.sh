@@ -3,7 +3,8 @@
 # figures that stay the same on a noisy machine and carry over to another CPU by its clock and
 # IPC (time ≈ instructions / (IPC × clock)). About 10 minutes: every stage is counted in its own
 # run, twice (F1 and F2 frames), and the difference divided by F2 − F1, so model loading,
-# warm-up and the bench's own work cancel out.
+# warm-up and the bench's own work cancel out. Synthetic frames: the backbones' instructions do
+# not depend on what the image shows, and rendering frames under valgrind would only add time.
 #
 #   deploy/instructions.sh [CONFIG]      # default deploy/config/nav-node.toml; output in target/instructions/
 set -euo pipefail
@@ -32,7 +33,7 @@ count() { # functions (comma-separated), frames → instructions collected insid
   IFS=, read -ra fns <<< "$1"
   for f in "${fns[@]}"; do args+=("--toggle-collect=$f"); done
   valgrind --tool=callgrind --collect-atstart=no "${args[@]}" --callgrind-out-file="$out/cg.out" \
-    "$bin" bench --config "$config" --frames "$2" --threads 1 --period-ms 1000000 >/dev/null 2>"$out/valgrind.log"
+    "$bin" bench --config "$config" --frames "$2" --synthetic --threads 1 --period-ms 1000000 >/dev/null 2>"$out/valgrind.log"
   sed -n 's/.*Collected : \([0-9]*\).*/\1/p' "$out/valgrind.log"
 }
 printf '%-16s %16s\n' stage "instructions/frame" | tee "$out/instructions.txt"

@@ -1,5 +1,6 @@
-//! `nav-node bench`: per-stage latency of the pipeline, offline (no IPC), on synthetic frames
-//! of the configured geometry; optionally the frame transport over iceoryx2.
+//! `nav-node bench`: per-stage latency of the pipeline, offline (no IPC), on frames of a
+//! rendered scenario (default), a recording, or synthetic frames of the configured geometry;
+//! optionally the frame transport over iceoryx2.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -14,6 +15,134 @@ use nav_node::pipeline::Pipeline;
 use nav_node::synthetic::synthetic_frame;
 use serde::Serialize;
 
+/// Distinct frames a bench holds in memory (about 46 MB at the default geometry); a longer
+/// bench cycles through them, resetting the pipeline at each wrap.
+pub const MAX_DISTINCT_FRAMES: usize = 100;
+
+/// The frames a bench feeds, in order, held in memory so that reading or rendering them costs
+/// nothing inside the measurement.
+pub struct FrameSet {
+    /// Header and payload of each frame.
+    pub frames: Vec<(FrameHeader, Vec<u8>)>,
+    /// Where they came from, for the report.
+    pub source: String,
+}
+
+impl FrameSet {
+    /// `n` synthetic frames of the configured geometry.
+    pub fn synthetic(cfg: &Config, n: usize) -> Self {
+        Self {
+            frames: (0..n as u64).map(|k| synthetic_frame(cfg, k)).collect(),
+            source: "synthetic".into(),
+        }
+    }
+
+    /// The `i`-th frame fed: frame `i mod n` of the set, its sequence number `i`, and its time
+    /// moved on by whole passes so that each pass starts one frame interval after the last ended.
+    fn stamped(&self, i: usize) -> (FrameHeader, &[u8]) {
+        let n = self.frames.len();
+        let (pass, k) = ((i / n) as u64, i % n);
+        let (first, last) = (self.frames[0].0.t_ns, self.frames[n - 1].0.t_ns);
+        let step = if n > 1 {
+            last.saturating_sub(self.frames[n - 2].0.t_ns).max(1)
+        } else {
+            100_000_000
+        };
+        let (mut h, payload) = (self.frames[k].0, &self.frames[k].1[..]);
+        h.seq = i as u64;
+        h.t_ns += pass * (last.saturating_sub(first) + step);
+        (h, payload)
+    }
+}
+
+/// Frames of a rendered scenario or a recording, checked against the configured geometry.
+#[cfg(feature = "bench-frames")]
+fn load_frames(a: &BenchArgs, cfg: &Config, n: usize) -> anyhow::Result<FrameSet> {
+    use sim_feeder::recording::Recording;
+    use sim_feeder::replay::{FrameSource, RecordingSource, next_owned_frame};
+    use sim_feeder::run::{PoseSource, RenderRun, RenderSource, SceneOptions};
+    use sim_feeder::scenario::ScenarioKind;
+    let collect = |source: &mut dyn FrameSource, what: String| -> anyhow::Result<FrameSet> {
+        let cam = source.camera();
+        let c = &cfg.camera;
+        anyhow::ensure!(
+            (
+                cam.rgb.width,
+                cam.rgb.height,
+                cam.depth.width,
+                cam.depth.height
+            ) == (c.rgb_width, c.rgb_height, c.depth_width, c.depth_height),
+            "{what}: frames are RGB {}×{} and depth {}×{}, the config expects RGB {}×{} and \
+             depth {}×{}",
+            cam.rgb.width,
+            cam.rgb.height,
+            cam.depth.width,
+            cam.depth.height,
+            c.rgb_width,
+            c.rgb_height,
+            c.depth_width,
+            c.depth_height
+        );
+        let mut frames = Vec::with_capacity(n);
+        while frames.len() < n {
+            match next_owned_frame(source) {
+                Some(f) => frames.push(f.map_err(|e| anyhow::anyhow!("{what}: {e}"))?),
+                None => break,
+            }
+        }
+        anyhow::ensure!(!frames.is_empty(), "{what}: holds no frames");
+        Ok(FrameSet {
+            source: format!("{what} ({} distinct frames)", frames.len()),
+            frames,
+        })
+    };
+    if let Some(path) = &a.recording {
+        let rec = Recording::open(path)?;
+        let mut src = RecordingSource::new(&rec)?;
+        return collect(&mut src, format!("recording {}", path.display()));
+    }
+    let kind = ScenarioKind::from_name(&a.scenario).ok_or_else(|| {
+        let names: Vec<_> = ScenarioKind::ALL.iter().map(|k| k.name()).collect();
+        anyhow::anyhow!(
+            "--scenario `{}`: not a built-in scenario ({})",
+            a.scenario,
+            names.join(", ")
+        )
+    })?;
+    let run = RenderRun::new(
+        &PoseSource::Scenario {
+            kind,
+            seed: a.seed,
+            frames: Some(n),
+            rate_hz: sim_feeder::scenario::DEFAULT_RATE_HZ,
+        },
+        &SceneOptions::default(),
+    )?;
+    eprintln!(
+        "nav-node bench: rendering {n} frames of scenario {} seed {} ...",
+        kind.name(),
+        a.seed
+    );
+    let mut src = RenderSource::new(&run);
+    collect(
+        &mut src,
+        format!("rendered scenario {} seed {}", kind.name(), a.seed),
+    )
+}
+
+#[cfg(not(feature = "bench-frames"))]
+fn load_frames(a: &BenchArgs, _cfg: &Config, _n: usize) -> anyhow::Result<FrameSet> {
+    anyhow::bail!(
+        "{}: this nav-node was built without the `bench-frames` feature; use --synthetic",
+        a.recording
+            .as_ref()
+            .map_or("rendered frames".into(), |p| format!(
+                "--recording {}",
+                p.display()
+            ))
+    )
+}
+
 /// `nav-node bench` arguments.
 #[derive(Args)]
 pub struct BenchArgs {
@@ -23,6 +152,19 @@ pub struct BenchArgs {
     /// Frames measured (after 10 of warm-up); p99.9 means something from 1000 on.
     #[arg(long, default_value_t = 500)]
     frames: usize,
+    /// Frames from this recording (sim-feeder MCAP) instead of a rendered scenario.
+    #[arg(long, conflicts_with_all = ["scenario", "seed", "synthetic"])]
+    recording: Option<PathBuf>,
+    /// Frames rendered from this built-in scenario before measuring (approach, approach-earth,
+    /// tumble, fly-around, retreat).
+    #[arg(long, default_value = "approach")]
+    scenario: String,
+    /// Seed of the rendered scenario.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Synthetic frames of the configured geometry (no scene: a texture and a plate of depth).
+    #[arg(long, conflicts_with_all = ["scenario", "seed"])]
+    synthetic: bool,
     /// Backbone threads (1 or 2), overriding the config.
     #[arg(long)]
     threads: Option<u32>,
@@ -42,9 +184,30 @@ pub struct BenchArgs {
     /// Write a histogram of the per-frame total latency as an SVG file.
     #[arg(long)]
     histogram: Option<PathBuf>,
+    /// Also profile the three models node by node (tract's optimised graphs, on zero inputs):
+    /// where each stage's time goes, with the matrix-product shapes and kernels tract chose.
+    #[arg(long)]
+    nodes: bool,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
+}
+
+/// Median time of one node of an optimised graph (`--nodes`).
+#[derive(Debug, Clone, Serialize)]
+pub struct NodeStat {
+    /// Model file key in the manifest (rgb, depth, recurrent).
+    pub stage: String,
+    /// Node name.
+    pub node: String,
+    /// tract operator.
+    pub op: String,
+    /// For a matrix product: `m:… k:… n:… with [kernel]`; else tract's description, shortened.
+    pub detail: String,
+    /// Median over the profiled runs, µs.
+    pub p50_us: f64,
+    /// Share of the sum of the stage's node medians.
+    pub share: f64,
 }
 
 /// Latency figures of one stage, µs.
@@ -88,6 +251,16 @@ pub struct Report {
     pub total: Total,
     /// Frames measured.
     pub frames: usize,
+    /// Where the frames came from.
+    pub source: String,
+    /// Passes over the distinct frames (the pipeline is reset at each wrap).
+    pub passes: usize,
+    /// Measured frames whose pose was valid.
+    pub valid_poses: usize,
+    /// Measured frames refused before inference (bad frames).
+    pub rejected_frames: usize,
+    /// Measured frames whose estimate failed a gate at least once (each costs a recompute).
+    pub gate_rejects: usize,
     /// Backbone threads.
     pub threads: u32,
     /// Transport send → receive with the event wake-up the node uses, when measured.
@@ -98,8 +271,10 @@ pub struct Report {
     pub transport_polling: Option<Total>,
     /// CPU time of the whole process per measured frame (all threads), µs.
     pub cpu_us_per_frame: f64,
-    /// Peak resident set size of the process, KiB.
+    /// Peak resident set size of the process, KiB (it includes `frames_bytes`).
     pub peak_rss_kib: u64,
+    /// Bytes of the frames the bench holds in memory (not part of a running node).
+    pub frames_bytes: u64,
     /// Bytes of the model's ONNX files.
     pub model_bytes: u64,
     /// Budget check, when a period was given or the config has a deadline.
@@ -108,6 +283,9 @@ pub struct Report {
     /// The told peak and the fraction of it the backbones reach at their median.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub peak: Option<Peak>,
+    /// Node-by-node profile of the models, when asked for (`--nodes`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nodes: Option<Vec<NodeStat>>,
     /// The per-frame totals in frame order, µs, for the histogram (not in the JSON).
     #[serde(skip)]
     pub samples: Vec<u32>,
@@ -224,30 +402,38 @@ pub fn budget(r: &Report, period_us: f64) -> Budget {
     }
 }
 
-/// Runs `frames` synthetic frames (after 10 of warm-up) and collects the stage latencies.
+/// Runs `frames` frames of `set` (after 10 of warm-up, cycling through the set and resetting
+/// the pipeline at each wrap) and collects the stage latencies.
 pub fn measure(
     mut p: Pipeline,
     cfg: &Config,
     manifest: &Manifest,
+    set: &FrameSet,
     frames: usize,
 ) -> anyhow::Result<Report> {
     let mut per_stage: Vec<Vec<u32>> = vec![Vec::with_capacity(frames); STAGES.len()];
     let mut totals = Vec::with_capacity(frames);
-    let inputs: Vec<_> = (0..4).map(|k| synthetic_frame(cfg, k)).collect();
+    let (mut valid_poses, mut rejected_frames, mut gate_rejects) = (0, 0, 0);
     let mut cpu_start = 0.0;
+    let n = set.frames.len();
+    anyhow::ensure!(n > 0, "{}: no frames to measure", set.source);
     for i in 0..frames + 10 {
         if i == 10 {
             cpu_start = process_cpu_us();
         }
-        let (mut h, payload) = inputs[i % inputs.len()].clone();
-        h.seq = i as u64;
-        h.t_ns = i as u64 * 100_000_000;
-        let r = p.process(&h, &payload)?;
+        if i > 0 && i % n == 0 {
+            p.reset();
+        }
+        let (h, payload) = set.stamped(i);
+        let r = p.process(&h, payload)?;
         if i >= 10 {
             for (k, (_, idx)) in STAGES.iter().enumerate() {
                 per_stage[k].push(r.pose.latency_us[*idx]);
             }
             totals.push(r.pose.latency_us[NAV_STAGE_TOTAL]);
+            valid_poses += usize::from(r.pose.flags & NAV_POSE_FLAG_VALID != 0);
+            rejected_frames += usize::from(r.fault.is_some());
+            gate_rejects += usize::from(r.gate_reject.is_some() || r.pose.recompute_count > 0);
         }
     }
     let cpu_us_per_frame = (process_cpu_us() - cpu_start) / frames as f64;
@@ -277,15 +463,73 @@ pub fn measure(
         samples: totals.clone(),
         total: total(&mut totals),
         frames,
+        source: set.source.clone(),
+        passes: (frames + 10).div_ceil(n),
+        valid_poses,
+        rejected_frames,
+        gate_rejects,
         threads: cfg.threads.backbones,
         transport: None,
         transport_polling: None,
         cpu_us_per_frame,
         peak_rss_kib: peak_rss_kib(),
+        frames_bytes: set.frames.iter().map(|(_, p)| p.len() as u64).sum(),
         model_bytes: model_bytes(manifest),
         budget: None,
         peak: None,
+        nodes: None,
     })
+}
+
+/// The part of tract's description of a node that says what it computes: for a matrix product
+/// `m:… k:… n:… with [kernel]`, else the first 80 characters.
+fn node_detail(detail: &str) -> String {
+    if let Some(i) = detail.find("Mult: ")
+        && let Some(rest) = detail[i + 6..].split(" Ops:").next()
+    {
+        return rest.trim_end_matches(';').to_string();
+    }
+    detail.chars().take(80).collect()
+}
+
+/// Profiles each model of `manifest` node by node over `runs` runs (after 10 of warm-up).
+pub fn profile_nodes(manifest: &Manifest, runs: usize) -> anyhow::Result<Vec<NodeStat>> {
+    let mut out = Vec::new();
+    for key in ["rgb", "depth", "recurrent"] {
+        let spec = manifest.files.get(key).ok_or_else(|| {
+            anyhow::anyhow!("manifest {}: no `{key}` file", manifest.path.display())
+        })?;
+        let mut stage = nav_node::inference::Stage::load("profile", manifest, spec)?;
+        let nodes = stage.nodes();
+        let slots = nodes.iter().map(|n| n.id + 1).max().unwrap_or(0);
+        let mut times = vec![Vec::with_capacity(runs); slots];
+        for _ in 0..10 {
+            stage.run_profiled(&mut [])?;
+        }
+        for _ in 0..runs.max(1) {
+            stage.run_profiled(&mut times)?;
+        }
+        let medians: Vec<(usize, f64)> = nodes
+            .iter()
+            .map(|n| {
+                let v = &mut times[n.id];
+                v.sort_by(f64::total_cmp);
+                (n.id, v.get(v.len() / 2).copied().unwrap_or(0.0))
+            })
+            .collect();
+        let sum: f64 = medians.iter().map(|(_, m)| m).sum::<f64>().max(1e-9);
+        for (n, (_, m)) in nodes.iter().zip(medians) {
+            out.push(NodeStat {
+                stage: key.to_string(),
+                node: n.name.clone(),
+                op: n.op.clone(),
+                detail: node_detail(&n.detail),
+                p50_us: m,
+                share: m / sum,
+            });
+        }
+    }
+    Ok(out)
 }
 
 /// Send → receive latency of default-geometry frames between two threads over iceoryx2: the
@@ -382,8 +626,15 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             std::thread::available_parallelism().map_or(0, |n| n.get())
         );
     }
+    let frames = a.frames.max(1);
+    let distinct = (frames + 10).min(MAX_DISTINCT_FRAMES);
+    let set = if a.synthetic {
+        FrameSet::synthetic(&cfg, 4)
+    } else {
+        load_frames(&a, &cfg, distinct)?
+    };
     let pipeline = Pipeline::new(&cfg, &manifest)?;
-    let mut report = measure(pipeline, &cfg, &manifest, a.frames.max(1))?;
+    let mut report = measure(pipeline, &cfg, &manifest, &set, frames)?;
     if a.transport {
         report.transport = Some(transport(&cfg, a.frames.clamp(1, 2000), false)?);
         report.transport_polling = Some(transport(&cfg, a.frames.clamp(1, 2000), true)?);
@@ -402,6 +653,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             peak_gflops,
             backbone_fraction: flops as f64 / (f64::from(us.max(1)) * 1e3) / peak_gflops,
         });
+    }
+    if a.nodes {
+        report.nodes = Some(profile_nodes(&manifest, frames.min(500))?);
     }
     if let Some(path) = &a.histogram {
         std::fs::write(path, histogram_svg(&report, &manifest))
@@ -501,6 +755,14 @@ fn print_report(report: &Report, manifest: &Manifest) {
         manifest.path.display()
     );
     println!(
+        "  frames: {}, {} pass(es); {} valid poses, {} frames rejected, {} gate rejects",
+        report.source,
+        report.passes,
+        report.valid_poses,
+        report.rejected_frames,
+        report.gate_rejects
+    );
+    println!(
         "  {:<16} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
         "stage", "p50 µs", "p99 µs", "p99.9 µs", "max µs", "MFLOP", "GFLOP/s"
     );
@@ -535,9 +797,11 @@ fn print_report(report: &Report, manifest: &Manifest) {
         }
     }
     println!(
-        "  CPU {:.0} µs per frame (all threads), peak RSS {:.1} MiB, model files {:.2} MB",
+        "  CPU {:.0} µs per frame (all threads), peak RSS {:.1} MiB ({:.1} MiB of it the bench's \
+         frames), model files {:.2} MB",
         report.cpu_us_per_frame,
         report.peak_rss_kib as f64 / 1024.0,
+        report.frames_bytes as f64 / 1048576.0,
         report.model_bytes as f64 / 1e6
     );
     if let Some(p) = &report.peak {
@@ -546,6 +810,24 @@ fn print_report(report: &Report, manifest: &Manifest) {
             100.0 * p.backbone_fraction,
             p.peak_gflops
         );
+    }
+    if let Some(nodes) = &report.nodes {
+        println!("  nodes (tract's optimised graphs, zero inputs; those ≥ 2 % of their stage):");
+        println!(
+            "    {:<10} {:>8} {:>6}  {:<18} {:<44} detail",
+            "model", "p50 µs", "share", "operator", "node"
+        );
+        for n in nodes.iter().filter(|n| n.share >= 0.02) {
+            println!(
+                "    {:<10} {:>8.1} {:>5.1}%  {:<18} {:<44} {}",
+                n.stage,
+                n.p50_us,
+                100.0 * n.share,
+                n.op,
+                n.node,
+                n.detail
+            );
+        }
     }
     if let Some(b) = &report.budget {
         let stages: Vec<String> = b

@@ -163,6 +163,63 @@ impl Stage {
     pub fn output_lens(&self) -> &[usize] {
         &self.output_lens
     }
+
+    /// The optimised graph's nodes in evaluation order: id, name, operator and tract's
+    /// description of it (for a matrix product: m, k, n and the kernel it runs).
+    pub fn nodes(&self) -> Vec<NodeInfo> {
+        let model = self.state.model();
+        model
+            .eval_order()
+            .unwrap_or_default()
+            .into_iter()
+            .map(|id| {
+                let n = model.node(id);
+                NodeInfo {
+                    id,
+                    name: n.name.clone(),
+                    op: n.op().name().to_string(),
+                    detail: n.op().info().unwrap_or_default().join("; "),
+                }
+            })
+            .collect()
+    }
+
+    /// Runs once on the current inputs (outputs discarded) and adds each node's evaluation time,
+    /// µs, to `times[node id]`: a profile for `nav-node bench --nodes`, never used in flight.
+    pub fn run_profiled(&mut self, times: &mut [Vec<f64>]) -> Result<(), ModelError> {
+        let inputs: TVec<TValue> = self
+            .inputs
+            .iter()
+            .map(|t| TValue::from_const(t.clone()))
+            .collect();
+        self.state
+            .run_plan_with_eval(inputs, |ctx, state, node, input| {
+                let t0 = std::time::Instant::now();
+                let r = tract_onnx::tract_core::plan::eval(ctx, state, node, input);
+                if let Some(v) = times.get_mut(node.id) {
+                    v.push(t0.elapsed().as_secs_f64() * 1e6);
+                }
+                r
+            })
+            .map_err(|e| ModelError::Run {
+                stage: self.name,
+                message: format!("{e:#}"),
+            })?;
+        Ok(())
+    }
+}
+
+/// A node of an optimised graph (see [`Stage::nodes`]).
+#[derive(Debug, Clone)]
+pub struct NodeInfo {
+    /// Id in the optimised graph.
+    pub id: usize,
+    /// Name (from the ONNX node it came from).
+    pub name: String,
+    /// tract operator.
+    pub op: String,
+    /// tract's description of the operator.
+    pub detail: String,
 }
 
 /// The flight model's three stages.

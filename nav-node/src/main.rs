@@ -174,7 +174,13 @@ fn check(config: &Path) -> anyhow::Result<ExitCode> {
     );
     // the budget: load the models and time each stage on synthetic frames
     let pipeline = Pipeline::new(&cfg, &manifest)?;
-    let report = bench::measure(pipeline, &cfg, &manifest, 30)?;
+    let report = bench::measure(
+        pipeline,
+        &cfg,
+        &manifest,
+        &bench::FrameSet::synthetic(&cfg, 4),
+        30,
+    )?;
     println!(
         "budget     per-stage latency over 30 frames after warm-up (p50 / p99 µs), deadline {} ms:",
         cfg.timing.deadline_ms

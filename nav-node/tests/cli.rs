@@ -266,3 +266,112 @@ fn every_profile_in_deploy_config_passes_check() {
         "nav-node.toml, nav-node-hil.toml, nav-node-flight.toml"
     );
 }
+
+/// Renders `frames` frames of the approach scenario with `camera` into `path`.
+fn record(path: &Path, frames: usize, camera: Option<sim_feeder::camera::CameraModel>) {
+    use sim_feeder::run::{PoseSource, RenderRun, SceneOptions};
+    let run = RenderRun::new(
+        &PoseSource::Scenario {
+            kind: sim_feeder::scenario::ScenarioKind::Approach,
+            seed: 3,
+            frames: Some(frames),
+            rate_hz: 10.0,
+        },
+        &SceneOptions {
+            camera,
+            ..SceneOptions::default()
+        },
+    )
+    .unwrap();
+    run.render_to_recording(path, false, 1, true).unwrap();
+}
+
+#[test]
+fn bench_measures_recorded_or_rendered_frames_and_refuses_ones_the_config_cannot_take() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("approach.mcap");
+    record(&rec, 12, None);
+    // 30 measured + 10 warm-up frames over a 12-frame recording: four passes, the pipeline
+    // reset at each wrap and the frames restamped so that none is refused as a time regression
+    let (code, out, err) = bench(&[
+        "--recording",
+        rec.to_str().unwrap(),
+        "--frames",
+        "30",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let source = v["source"].as_str().unwrap();
+    assert!(
+        source.contains("approach.mcap") && source.contains("12 distinct frames"),
+        "{source}"
+    );
+    assert_eq!(v["passes"], 4);
+    assert_eq!(v["rejected_frames"], 0, "{out}");
+    assert_eq!(v["valid_poses"], 30, "{out}");
+    let frame_bytes = nav_ipc::FrameLayout::new(405, 281, 203, 141)
+        .unwrap()
+        .payload_len;
+    assert_eq!(v["frames_bytes"], 12 * u64::from(frame_bytes), "{out}");
+    // the default: a rendered scenario
+    let (code, out, err) = bench(&["--frames", "5", "--seed", "2"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        out.contains("rendered scenario approach seed 2 (15 distinct frames), 1 pass(es)"),
+        "{out}"
+    );
+    // frames of another geometry are refused, naming the file and both geometries
+    let small = dir.path().join("small.mcap");
+    record(
+        &small,
+        2,
+        Some(sim_feeder::camera::CameraModel::from_fov(320, 240, 160, 120, 18.0).unwrap()),
+    );
+    let (code, _, err) = bench(&["--recording", small.to_str().unwrap(), "--frames", "5"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("small.mcap") && err.contains("RGB 320×240") && err.contains("RGB 405×281"),
+        "{err}"
+    );
+    // a missing recording, an unknown scenario, and two frame sources at once
+    let (code, _, err) = bench(&["--recording", "/nonexistent/x.mcap"]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("/nonexistent/x.mcap"), "{err}");
+    let (code, _, err) = bench(&["--scenario", "docking"]);
+    assert_eq!(code, Some(1));
+    assert!(
+        err.contains("`docking`") && err.contains("fly-around"),
+        "{err}"
+    );
+    let (code, _, err) = bench(&["--synthetic", "--scenario", "tumble"]);
+    assert_eq!(code, Some(2), "{err}");
+}
+
+#[test]
+fn bench_nodes_says_where_each_stage_spends_its_time() {
+    let (code, out, err) = bench(&["--frames", "10", "--synthetic", "--nodes", "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let nodes = v["nodes"].as_array().unwrap();
+    for stage in ["rgb", "depth", "recurrent"] {
+        let of: Vec<_> = nodes.iter().filter(|n| n["stage"] == stage).collect();
+        assert!(!of.is_empty(), "{stage}");
+        let share: f64 = of.iter().map(|n| n["share"].as_f64().unwrap()).sum();
+        assert!((share - 1.0).abs() < 1e-6, "{stage}: shares sum to {share}");
+        // the stage's largest node is a matrix product, and the profile names its shape
+        let top = of
+            .iter()
+            .max_by(|a, b| {
+                a["p50_us"]
+                    .as_f64()
+                    .unwrap()
+                    .total_cmp(&b["p50_us"].as_f64().unwrap())
+            })
+            .unwrap();
+        assert!(top["p50_us"].as_f64().unwrap() > 0.0, "{top}");
+        assert_eq!(top["op"], "OptMatMul", "{stage}: {top}");
+        let d = top["detail"].as_str().unwrap();
+        assert!(d.contains("k:") && d.contains("with ["), "{stage}: {d}");
+    }
+}

@@ -3,13 +3,12 @@
 
 use std::path::Path;
 
-use nav_ipc::FrameLayout;
 use nav_msgs::*;
 use nav_node::config::Config;
 use nav_node::manifest::Manifest;
 use nav_node::pipeline::{InjectedFault, Pipeline, deterministic_part};
-use sim_feeder::render::Renderer;
-use sim_feeder::run::{PoseSource, RenderRun, SceneOptions};
+use sim_feeder::replay::next_owned_frame;
+use sim_feeder::run::{PoseSource, RenderRun, RenderSource, SceneOptions};
 use sim_feeder::scenario::ScenarioKind;
 
 type Frame = (FrameHeader, Vec<u8>);
@@ -38,41 +37,8 @@ fn frames(kind: ScenarioKind, seed: u64, n: usize) -> Vec<Frame> {
         &SceneOptions::default(),
     )
     .unwrap();
-    let cam = run.scene.camera;
-    let l = FrameLayout::new(
-        cam.rgb.width,
-        cam.rgb.height,
-        cam.depth.width,
-        cam.depth.height,
-    )
-    .unwrap();
-    let mut r = Renderer::new(cam);
-    let mut rgb = vec![0u8; cam.rgb.pixels() * 3];
-    let mut depth = vec![0f32; cam.depth.pixels()];
-    run.trajectory
-        .samples
-        .iter()
-        .enumerate()
-        .map(|(i, s)| {
-            r.render(&run.scene, &s.pose, s.t_s, i as u64, &mut rgb, &mut depth);
-            let mut payload = vec![0u8; l.payload_len as usize];
-            payload[..rgb.len()].copy_from_slice(&rgb);
-            for (k, d) in depth.iter().enumerate() {
-                let o = l.depth.offset as usize + 4 * k;
-                payload[o..o + 4].copy_from_slice(&d.to_le_bytes());
-            }
-            let k = [
-                cam.rgb.fx as f32,
-                cam.rgb.fy as f32,
-                cam.rgb.cx as f32,
-                cam.rgb.cy as f32,
-            ];
-            (
-                l.header(i as u64, s.t_ns(), k, NAV_FRAME_FLAG_SIMULATED),
-                payload,
-            )
-        })
-        .collect()
+    let mut source = RenderSource::new(&run);
+    std::iter::from_fn(|| next_owned_frame(&mut source).map(Result::unwrap)).collect()
 }
 
 fn run_all(p: &mut Pipeline, frames: &[Frame]) -> Vec<PoseEstimate> {

@@ -18,7 +18,7 @@ use iceoryx2::port::BackpressureAction;
 use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
 use iceoryx2::prelude::*;
 use nav_ipc::{FrameLayout, IpcConfig, IpcError};
-use nav_msgs::{NAV_FRAME_FLAG_SIMULATED, NAV_FRAMES_SERVICE, NAV_POSE_SERVICE};
+use nav_msgs::{FrameHeader, NAV_FRAME_FLAG_SIMULATED, NAV_FRAMES_SERVICE, NAV_POSE_SERVICE};
 
 use crate::camera::CameraModel;
 use crate::progress::Progress;
@@ -237,6 +237,63 @@ impl FrameSource for RecordingSource<'_> {
     }
 }
 
+/// The payload layout and the header intrinsics `[fx, fy, cx, cy]` of frames from `cam`.
+pub fn frame_layout(cam: &CameraModel) -> Result<(FrameLayout, [f32; 4]), ReplayError> {
+    let layout = FrameLayout::new(
+        cam.rgb.width,
+        cam.rgb.height,
+        cam.depth.width,
+        cam.depth.height,
+    )
+    .ok_or(ReplayError::Geometry(
+        cam.rgb.width,
+        cam.rgb.height,
+        cam.depth.width,
+        cam.depth.height,
+    ))?;
+    let intrinsics = [
+        cam.rgb.fx as f32,
+        cam.rgb.fy as f32,
+        cam.rgb.cx as f32,
+        cam.rgb.cy as f32,
+    ];
+    Ok((layout, intrinsics))
+}
+
+/// The next frame of `source` as a node receives it, owned: the header replay would send and
+/// the payload (planes at the layout's offsets, padding zero). For offline users of frames
+/// (`nav-node bench`, tests); `None` after the last frame.
+pub fn next_owned_frame(
+    source: &mut dyn FrameSource,
+) -> Option<Result<(FrameHeader, Vec<u8>), ReplayError>> {
+    let (layout, intrinsics) = match frame_layout(&source.camera()) {
+        Ok(l) => l,
+        Err(e) => return Some(Err(e)),
+    };
+    let mut payload = vec![0u8; layout.payload_len as usize];
+    let (rgb_len, depth_off, depth_len) = (
+        layout.rgb.byte_len() as usize,
+        layout.depth.offset as usize,
+        layout.depth.byte_len() as usize,
+    );
+    let (rgb_part, rest) = payload.split_at_mut(rgb_len);
+    let depth_part = &mut rest[depth_off - rgb_len..depth_off - rgb_len + depth_len];
+    // SAFETY: `[u8]` and `[MaybeUninit<u8>]` have the same layout; the bytes are initialised
+    // and a source only ever writes initialised bytes (it writes frame data into them).
+    let (rgb_part, depth_part) = unsafe {
+        (
+            &mut *(rgb_part as *mut [u8] as *mut [MaybeUninit<u8>]),
+            &mut *(depth_part as *mut [u8] as *mut [MaybeUninit<u8>]),
+        )
+    };
+    let stamp = match source.write_next(rgb_part, depth_part)? {
+        Ok(s) => s,
+        Err(e) => return Some(Err(e)),
+    };
+    let header = layout.header(stamp.seq, stamp.t_ns, intrinsics, NAV_FRAME_FLAG_SIMULATED);
+    Some(Ok((header, payload)))
+}
+
 /// What a lockstep replay tells its caller and asks of it while it runs (the HIL harness
 /// collects the poses and watches the node process).
 pub trait ReplayHooks {
@@ -267,25 +324,7 @@ pub fn replay_with(
     opts: &ReplayOptions,
     hooks: &mut dyn ReplayHooks,
 ) -> Result<ReplaySummary, ReplayError> {
-    let cam = source.camera();
-    let layout = FrameLayout::new(
-        cam.rgb.width,
-        cam.rgb.height,
-        cam.depth.width,
-        cam.depth.height,
-    )
-    .ok_or(ReplayError::Geometry(
-        cam.rgb.width,
-        cam.rgb.height,
-        cam.depth.width,
-        cam.depth.height,
-    ))?;
-    let intrinsics = [
-        cam.rgb.fx as f32,
-        cam.rgb.fy as f32,
-        cam.rgb.cx as f32,
-        cam.rgb.cy as f32,
-    ];
+    let (layout, intrinsics) = frame_layout(&source.camera())?;
     let node = opts.ipc.node("sim-feeder")?;
     let frames_service = nav_ipc::frames(&node)?;
     let timeout = opts.pose_timeout;
