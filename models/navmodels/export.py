@@ -313,6 +313,15 @@ def provenance(flight, export):
             runs[key] = dict(run["args"], epochs_run=len(run["log"]) if key == "frame_run" else run["args"]["epochs"])
     with open(os.path.join(runs["frame_run"]["data"], "manifest.json")) as f:
         data = json.load(f)
+    resumed = {}
+    if runs["frame_run"].get("resume"):
+        # a warm restart: the earlier run's epochs come first
+        with open(os.path.join(runs["frame_run"]["resume"], "train.json")) as f:
+            first = json.load(f)
+        resumed = {
+            "frame_resumed_from": runs["frame_run"]["resume"],
+            "frame_epochs_before_resume": len(first["log"]),
+        }
     return {
         "dataset_command": " ".join(data["command"]),
         "dataset_seed": data["spec"]["seed"],
@@ -326,6 +335,7 @@ def provenance(flight, export):
         "lstm_epochs": runs["recurrent_run"]["epochs"],
         "lstm_seed": runs["recurrent_run"]["seed"],
         "opset": 17,
+        **resumed,
     }
 
 

@@ -34,18 +34,36 @@ class RGBBackbone(nn.Module):
     normalises; see export.py); five stride-2 convolutions; a 1x1 squeeze keeps the spatial
     layout (where the target is) for the FC. About 72 MFLOP."""
 
-    def __init__(self, features=192):
+    ARCHS = ("v1", "p4")
+
+    def __init__(self, features=192, arch="v1"):
         super().__init__()
         self.pool = nn.AvgPool2d(2)
-        self.convs = nn.Sequential(
-            conv_bn(3, 16, 5, 2, 2),  # 140x202 -> 70x101
-            conv_bn(16, 32, 3, 2, 1),  # 35x51
-            conv_bn(32, 64, 3, 2, 1),  # 18x26
-            conv_bn(64, 96, 3, 2, 1),  # 9x13
-            conv_bn(96, 128, 3, 2, 1),  # 5x7
-            nn.Conv2d(128, 32, 1),
-            nn.ReLU(inplace=True),
-        )
+        if arch == "v1":
+            self.convs = nn.Sequential(
+                conv_bn(3, 16, 5, 2, 2),  # 140x202 -> 70x101
+                conv_bn(16, 32, 3, 2, 1),  # 35x51
+                conv_bn(32, 64, 3, 2, 1),  # 18x26
+                conv_bn(64, 96, 3, 2, 1),  # 9x13
+                conv_bn(96, 128, 3, 2, 1),  # 5x7
+                nn.Conv2d(128, 32, 1),
+                nn.ReLU(inplace=True),
+            )
+        elif arch == "p4":
+            # layers tract runs well: a 4x4 stride-4 patch stem (no overlapping im2col on the
+            # largest map, where tract's packing costs as much as the arithmetic) and wider later
+            # layers (matrix products with m >= 64); about 53 MFLOP instead of 72
+            self.convs = nn.Sequential(
+                conv_bn(3, 32, 4, 4, 0),  # 140x202 -> 35x50
+                conv_bn(32, 64, 3, 2, 1),  # 18x25
+                conv_bn(64, 128, 3, 2, 1),  # 9x13
+                conv_bn(128, 160, 3, 2, 1),  # 5x7
+                nn.Conv2d(160, 32, 1),
+                nn.ReLU(inplace=True),
+            )
+        else:
+            raise ValueError(f"RGB backbone arch {arch!r}: not one of {self.ARCHS}")
+        self.arch = arch
         self.fc = nn.Linear(32 * 5 * 7, features)
         self.features = features
 

@@ -58,10 +58,10 @@ def pose_loss(pred, target, beta, lam):
 class FrameModel(nn.Module):
     """Backbone(s) + per-frame head."""
 
-    def __init__(self, modality, head_width=12):
+    def __init__(self, modality, head_width=12, arch="v1"):
         super().__init__()
         self.modality = modality
-        self.rgb = RGBBackbone()
+        self.rgb = RGBBackbone(arch=arch)
         self.depth = DepthBackbone() if modality == "fused" else None
         feats = self.rgb.features + (self.depth.features if self.depth else 0)
         self.head = FrameHead(feats, width=head_width)
@@ -96,8 +96,11 @@ def cosine_lr(opt, base, step, total, warmup):
 def train_frame(a):
     seed_everything(a.seed)
     train, ev = Dataset(a.data), Dataset(a.eval)
-    model = FrameModel(a.modality, head_width=a.head_width)
-    if a.init:
+    model = FrameModel(a.modality, head_width=a.head_width, arch=a.arch)
+    if a.resume:
+        # a fresh schedule from every weight of an earlier run of the same model (a warm restart)
+        model.load_state_dict(torch.load(os.path.join(a.resume, "model.pt")))
+    elif a.init:
         state = torch.load(os.path.join(a.init, "model.pt"))
         own = model.state_dict()
         # the RGB backbone of an RGB-only run starts the fused one
@@ -156,7 +159,7 @@ def sequence_features(model, ds):
 def load_frame_model(path):
     with open(os.path.join(path, "train.json")) as f:
         args = json.load(f)["args"]
-    m = FrameModel(args["modality"], head_width=args.get("head_width", 12))
+    m = FrameModel(args["modality"], head_width=args.get("head_width", 12), arch=args.get("arch", "v1"))
     m.load_state_dict(torch.load(os.path.join(path, "model.pt")))
     m.eval()
     return m
@@ -230,10 +233,12 @@ def main():
     f = sub.add_parser("frame", help="backbone(s) + per-frame head")
     f.add_argument("--modality", choices=["rgb", "fused"], required=True)
     f.add_argument("--init", help="run folder whose RGB backbone starts this one")
+    f.add_argument("--resume", help="run folder (same modality and arch) whose weights all start this one")
     f.add_argument("--epochs", type=int, default=30)
     f.add_argument("--stop-after", type=int, help="stop after this many epochs of the --epochs schedule")
     f.add_argument("--batch", type=int, default=32)
     f.add_argument("--lr", type=float, default=2e-3)
+    f.add_argument("--arch", choices=RGBBackbone.ARCHS, default="v1", help="RGB backbone layers (net.py)")
     f.add_argument("--head-width", type=int, default=12, help="CaDNET's trick: a wider output, first 12 used")
     r = sub.add_parser("lstm", help="LSTM over frozen features")
     r.add_argument("--frame", required=True, help="run folder of the frame model")
