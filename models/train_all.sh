@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # From nothing to models/flight/: dataset (sim-feeder), training, export, evaluation.
-# Runs for about two hours on 2 cores; logs in runs/*.log. Re-running skips finished stages.
+# Runs for about three hours on 2 cores; logs in runs/*.log. Re-running skips finished stages.
 set -euo pipefail
 cd "$(dirname "$0")"
 PY=.venv/bin/python
@@ -17,7 +17,9 @@ stage() { # name, then the train arguments
 stage rgb       frame --modality rgb   --epochs "${RGB_EPOCHS:-24}"
 # the committed fused run stopped after epoch 17 of its 24-epoch cosine schedule (see README)
 stage fused     frame --modality fused --epochs "${FUSED_EPOCHS:-24}" --stop-after "${FUSED_STOP:-17}" --lr 1e-3 --init runs/rgb
+# then a warm restart of the whole fused model: a fresh 28-epoch cosine schedule from its weights
+stage fused2    frame --modality fused --epochs 28 --lr 5e-4 --seed 2 --resume runs/fused
 stage rgb_lstm  lstm  --frame runs/rgb
-stage fused_lstm lstm --frame runs/fused
-$PY -m navmodels.export --frame runs/fused --recurrent runs/fused_lstm --out flight
-$PY -m navmodels.evaluate --flight flight --eval data/eval --ablation-rgb runs/rgb runs/rgb_lstm --ablation-cnn runs/fused
+stage fused2_lstm lstm --frame runs/fused2 --feature-noise 0.02
+$PY -m navmodels.export --frame runs/fused2 --recurrent runs/fused2_lstm --out flight
+$PY -m navmodels.evaluate --flight flight --eval data/eval --ablation-rgb runs/rgb runs/rgb_lstm --ablation-cnn runs/fused2
