@@ -16,16 +16,15 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 
 import numpy as np
-import onnxruntime as ort
 import torch
 from torch import nn
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from navmodels.export import RgbPooled, count_flops  # noqa: E402
 from navmodels.net import RGBBackbone  # noqa: E402
+from side_by_side import ort_times  # noqa: E402
 
 SHAPE = (1, 3, 140, 202)
 
@@ -55,22 +54,12 @@ def candidates():
     }
 
 
+def zeros(sess):
+    return {sess.get_inputs()[0].name: np.zeros(SHAPE, np.float32)}
+
+
 def ort_p50(path, runs):
-    o = ort.SessionOptions()
-    o.intra_op_num_threads = 1
-    o.inter_op_num_threads = 1
-    o.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    o.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    s = ort.InferenceSession(path, o, providers=["CPUExecutionProvider"])
-    x = {s.get_inputs()[0].name: np.zeros(SHAPE, np.float32)}
-    for _ in range(20):
-        s.run(None, x)
-    us = []
-    for _ in range(runs):
-        t = time.perf_counter_ns()
-        s.run(None, x)
-        us.append((time.perf_counter_ns() - t) / 1e3)
-    return float(np.median(us))
+    return float(np.median(ort_times(path, zeros, runs, warmup=20)))
 
 
 def main():

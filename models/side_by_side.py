@@ -33,23 +33,30 @@ def percentiles(us):
     return at(0.5), at(0.99)
 
 
-def ort_stage(path, golden, frames):
+def ort_times(path, feed_of, frames, warmup=10):
+    """Per-run µs of `frames` runs of `path` in onnxruntime, one intra- and one inter-op thread,
+    after `warmup` runs; `feed_of(session)` gives the inputs."""
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
     opts.inter_op_num_threads = 1
     opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     sess = ort.InferenceSession(path, opts, providers=["CPUExecutionProvider"])
-    g = np.load(golden)
-    feed = {i.name: g[i.name] for i in sess.get_inputs()}  # golden inputs have the model's shapes
-    for _ in range(10):
+    feed = feed_of(sess)
+    for _ in range(warmup):
         sess.run(None, feed)
     us = []
     for _ in range(frames):
         t0 = time.perf_counter_ns()
         sess.run(None, feed)
         us.append((time.perf_counter_ns() - t0) / 1e3)
-    return percentiles(us)
+    return us
+
+
+def ort_stage(path, golden, frames):
+    g = np.load(golden)
+    # golden inputs have the model's shapes
+    return percentiles(ort_times(path, lambda sess: {i.name: g[i.name] for i in sess.get_inputs()}, frames))
 
 
 def main():

@@ -499,8 +499,8 @@ pub fn profile_nodes(manifest: &Manifest, runs: usize) -> anyhow::Result<Vec<Nod
         let spec = manifest.files.get(key).ok_or_else(|| {
             anyhow::anyhow!("manifest {}: no `{key}` file", manifest.path.display())
         })?;
-        let mut stage = nav_node::inference::Stage::load("profile", manifest, spec)?;
-        let nodes = stage.nodes();
+        let mut stage = nav_node::inference::Stage::load(key, manifest, spec)?;
+        let nodes = stage.nodes()?;
         let slots = nodes.iter().map(|n| n.id + 1).max().unwrap_or(0);
         let mut times = vec![Vec::with_capacity(runs); slots];
         for _ in 0..10 {
@@ -541,10 +541,9 @@ fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Total> {
     let (h0, payload) = synthetic_frame(cfg, 0);
     let node = ipc.node("nav-bench")?;
     let service = nav_ipc::frames(&node)?;
-    let sub = service
-        .subscriber_builder()
-        .create()
-        .map_err(|e| anyhow::anyhow!("subscriber: {e:?}"))?;
+    let sub = service.subscriber_builder().create().map_err(|e| {
+        anyhow::anyhow!("transport bench: subscriber on `{NAV_FRAMES_SERVICE}`: {e:?}")
+    })?;
     let listener = nav_ipc::listener(&node, NAV_FRAMES_SERVICE)?;
     let ipc2 = ipc.clone();
     let n = frames;
@@ -555,23 +554,27 @@ fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Total> {
             .publisher_builder()
             .initial_max_slice_len(payload.len())
             .create()
-            .map_err(|e| anyhow::anyhow!("publisher: {e:?}"))?;
+            .map_err(|e| {
+                anyhow::anyhow!("transport bench: publisher on `{NAV_FRAMES_SERVICE}`: {e:?}")
+            })?;
         let notifier = nav_ipc::notifier(&node, NAV_FRAMES_SERVICE)?;
         std::thread::sleep(Duration::from_millis(50));
         for i in 0..n + 10 {
-            let s = publisher
-                .loan_slice_uninit(payload.len())
-                .map_err(|e| anyhow::anyhow!("loan: {e:?}"))?;
+            let s = publisher.loan_slice_uninit(payload.len()).map_err(|e| {
+                anyhow::anyhow!("transport bench: loan on `{NAV_FRAMES_SERVICE}`: {e:?}")
+            })?;
             let mut s = s.write_from_slice(&payload);
             let mut h = h0;
             h.seq = i as u64;
             // the send time travels as the frame time (bench only): send → receive
             h.t_ns = nav_node::node::monotonic_ns();
             *s.user_header_mut() = h;
-            s.send().map_err(|e| anyhow::anyhow!("send: {e:?}"))?;
-            notifier
-                .notify()
-                .map_err(|e| anyhow::anyhow!("notify: {e:?}"))?;
+            s.send().map_err(|e| {
+                anyhow::anyhow!("transport bench: send on `{NAV_FRAMES_SERVICE}`: {e:?}")
+            })?;
+            notifier.notify().map_err(|e| {
+                anyhow::anyhow!("transport bench: notify on `{NAV_FRAMES_SERVICE}`: {e:?}")
+            })?;
             std::thread::sleep(Duration::from_millis(2));
         }
         Ok(())
@@ -584,10 +587,9 @@ fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Total> {
         } else {
             let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
         }
-        while let Some(s) = sub
-            .receive()
-            .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?
-        {
+        while let Some(s) = sub.receive().map_err(|e| {
+            anyhow::anyhow!("transport bench: receive on `{NAV_FRAMES_SERVICE}`: {e:?}")
+        })? {
             let now = nav_node::node::monotonic_ns();
             lat.push((now.saturating_sub(s.user_header().t_ns) / 1000) as u32);
         }
@@ -596,7 +598,10 @@ fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Total> {
         .join()
         .map_err(|_| anyhow::anyhow!("sender thread panicked"))??;
     let mut lat = lat.split_off(10.min(lat.len()));
-    anyhow::ensure!(!lat.is_empty(), "no frame received in the transport bench");
+    anyhow::ensure!(
+        !lat.is_empty(),
+        "transport bench: no frame received on `{NAV_FRAMES_SERVICE}` within 30 s"
+    );
     Ok(total(&mut lat))
 }
 

@@ -166,11 +166,13 @@ impl Stage {
 
     /// The optimised graph's nodes in evaluation order: id, name, operator and tract's
     /// description of it (for a matrix product: m, k, n and the kernel it runs).
-    pub fn nodes(&self) -> Vec<NodeInfo> {
+    pub fn nodes(&self) -> Result<Vec<NodeInfo>, ModelError> {
         let model = self.state.model();
-        model
-            .eval_order()
-            .unwrap_or_default()
+        let order = model.eval_order().map_err(|e| ModelError::Run {
+            stage: self.name,
+            message: format!("evaluation order: {e:#}"),
+        })?;
+        Ok(order
             .into_iter()
             .map(|id| {
                 let n = model.node(id);
@@ -181,7 +183,7 @@ impl Stage {
                     detail: n.op().info().unwrap_or_default().join("; "),
                 }
             })
-            .collect()
+            .collect())
     }
 
     /// Runs once on the current inputs (outputs discarded) and adds each node's evaluation time,

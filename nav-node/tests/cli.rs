@@ -50,17 +50,24 @@ fn run_until_exit(cfg: &Path, prefix: &str) -> (Option<i32>, String) {
     )
 }
 
-fn check(config: &Path) -> (bool, String, String) {
+/// Runs `nav-node SUBCOMMAND --config CONFIG ARGS…` to its end: exit code, stdout, stderr.
+fn nav_node(subcommand: &str, config: &Path, args: &[&str]) -> (Option<i32>, String, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_nav-node"))
-        .args(["check", "--config"])
+        .args([subcommand, "--config"])
         .arg(config)
+        .args(args)
         .output()
         .unwrap();
     (
-        o.status.success(),
+        o.status.code(),
         String::from_utf8_lossy(&o.stdout).into_owned(),
         String::from_utf8_lossy(&o.stderr).into_owned(),
     )
+}
+
+fn check(config: &Path) -> (bool, String, String) {
+    let (code, out, err) = nav_node("check", config, &[]);
+    (code == Some(0), out, err)
 }
 
 #[test]
@@ -122,20 +129,11 @@ fn check_names_the_file_key_and_value_of_a_fault() {
 }
 
 fn bench(args: &[&str]) -> (Option<i32>, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_nav-node"))
-        .args(["bench", "--config"])
-        .arg(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../deploy/config/nav-node.toml"
-        ))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
+    let config = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../deploy/config/nav-node.toml"
+    );
+    nav_node("bench", Path::new(config), args)
 }
 
 #[test]
