@@ -313,14 +313,22 @@ def provenance(flight, export):
             runs[key] = dict(run["args"], epochs_run=len(run["log"]) if key == "frame_run" else run["args"]["epochs"])
     with open(os.path.join(runs["frame_run"]["data"], "manifest.json")) as f:
         data = json.load(f)
+    # the frame model's history: warm restarts (--resume) back to the run that started it
+    chain = [runs["frame_run"]]
+    while chain[-1].get("resume"):
+        with open(os.path.join(chain[-1]["resume"], "train.json")) as f:
+            earlier = json.load(f)
+        chain.append(dict(earlier["args"], epochs_run=len(earlier["log"])))
+    chain.reverse()
     resumed = {}
-    if runs["frame_run"].get("resume"):
-        # a warm restart: the earlier run's epochs come first
-        with open(os.path.join(runs["frame_run"]["resume"], "train.json")) as f:
-            first = json.load(f)
+    if len(chain) > 1:
         resumed = {
-            "frame_resumed_from": runs["frame_run"]["resume"],
-            "frame_epochs_before_resume": len(first["log"]),
+            "frame_runs": [
+                f"{r['out']}: {r['modality']}, {r['epochs_run']} of {r['epochs']} epochs, lr {r['lr']}, beta {r['beta']}, "
+                f"seed {r['seed']}" + (f", RGB backbone from {r['init']}" if r.get("init") else "")
+                for r in chain
+            ],
+            "frame_epochs_total": sum(r["epochs_run"] for r in chain),
         }
     return {
         "dataset_command": " ".join(data["command"]),
