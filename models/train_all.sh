@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # From nothing to models/flight/: dataset (sim-feeder), training, export, evaluation.
-# Runs for about four and a half hours on 2 cores; logs in runs/*.log. Re-running skips finished stages.
+# Runs for about five hours on 2 cores; logs in runs/*.log. Re-running skips finished stages.
 set -euo pipefail
 cd "$(dirname "$0")"
 PY=.venv/bin/python
@@ -19,11 +19,12 @@ stage rgb       frame --modality rgb   --epochs "${RGB_EPOCHS:-24}"
 stage fused     frame --modality fused --epochs "${FUSED_EPOCHS:-24}" --stop-after "${FUSED_STOP:-17}" --lr 1e-3 --init runs/rgb
 # then a warm restart of the whole fused model: a fresh 28-epoch cosine schedule from its weights
 stage fused2    frame --modality fused --epochs 28 --lr 5e-4 --seed 2 --resume runs/fused
-# then two more with rotation weighted 3x and 10x (beta), one thread as they were run (thread
-# count changes torch's summation order, so it is part of reproducing the committed weights)
+# then three more with rotation weighted 3x, 10x and 20x (beta), on as many threads as they were
+# run (thread count changes torch's summation order, so it is part of reproducing the weights)
 stage fused3_b3 frame --modality fused --epochs 20 --lr 5e-4 --seed 3 --beta 3 --threads 1 --resume runs/fused2
 stage fused4_b10 frame --modality fused --epochs 14 --lr 5e-4 --seed 4 --beta 10 --threads 1 --resume runs/fused3_b3
+stage fused5_b20 frame --modality fused --epochs 10 --lr 5e-4 --seed 5 --beta 20 --threads 2 --resume runs/fused4_b10
 stage rgb_lstm  lstm  --frame runs/rgb
-stage fused4_b10_lstm lstm --frame runs/fused4_b10 --feature-noise 0.02 --threads 1
-$PY -m navmodels.export --frame runs/fused4_b10 --recurrent runs/fused4_b10_lstm --out flight
-$PY -m navmodels.evaluate --flight flight --eval data/eval --ablation-rgb runs/rgb runs/rgb_lstm --ablation-cnn runs/fused4_b10
+stage fused5_b20_lstm lstm --frame runs/fused5_b20 --feature-noise 0.02 --threads 1
+$PY -m navmodels.export --frame runs/fused5_b20 --recurrent runs/fused5_b20_lstm --out flight
+$PY -m navmodels.evaluate --flight flight --eval data/eval --ablation-rgb runs/rgb runs/rgb_lstm --ablation-cnn runs/fused5_b20

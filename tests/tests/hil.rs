@@ -28,7 +28,7 @@ fn metrics(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
 
-/// The committed flight model reaches 4.44° and e_t 0.0184 on this short held-out run (seed 41,
+/// The committed flight model reaches 4.56° and e_t 0.0174 on this short held-out run (seed 41,
 /// 40 frames; the run is deterministic). The bounds leave room for float differences between
 /// CPUs, not for a regression of the chain: an untrained model scores above 15°.
 const E_Q_MEAN_DEG_MAX: f64 = 6.0;
