@@ -537,16 +537,23 @@ pub fn profile_nodes(manifest: &Manifest, runs: usize) -> anyhow::Result<Vec<Nod
 /// subscriber (`poll` true: the shared-memory hand-off alone, for the budget; the node never
 /// spins).
 fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Total> {
+    fn fail(what: &str, e: impl std::fmt::Debug) -> anyhow::Error {
+        anyhow::anyhow!("transport bench: {what} on `{NAV_FRAMES_SERVICE}`: {e:?}")
+    }
+    // the sender paces one frame per 2 ms; the receiver waits that long and 10 s more
+    const GAP: Duration = Duration::from_millis(2);
+    let sent = frames + 10;
+    let wait = GAP * sent as u32 + Duration::from_secs(10);
     let ipc = IpcConfig::with_prefix(format!("nav_bench_{}_{}", std::process::id(), poll as u8));
     let (h0, payload) = synthetic_frame(cfg, 0);
     let node = ipc.node("nav-bench")?;
     let service = nav_ipc::frames(&node)?;
-    let sub = service.subscriber_builder().create().map_err(|e| {
-        anyhow::anyhow!("transport bench: subscriber on `{NAV_FRAMES_SERVICE}`: {e:?}")
-    })?;
+    let sub = service
+        .subscriber_builder()
+        .create()
+        .map_err(|e| fail("subscriber", e))?;
     let listener = nav_ipc::listener(&node, NAV_FRAMES_SERVICE)?;
     let ipc2 = ipc.clone();
-    let n = frames;
     let sender = std::thread::spawn(move || -> anyhow::Result<()> {
         let node = ipc2.node("nav-bench-pub")?;
         let service = nav_ipc::frames(&node)?;
@@ -554,42 +561,34 @@ fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Total> {
             .publisher_builder()
             .initial_max_slice_len(payload.len())
             .create()
-            .map_err(|e| {
-                anyhow::anyhow!("transport bench: publisher on `{NAV_FRAMES_SERVICE}`: {e:?}")
-            })?;
+            .map_err(|e| fail("publisher", e))?;
         let notifier = nav_ipc::notifier(&node, NAV_FRAMES_SERVICE)?;
         std::thread::sleep(Duration::from_millis(50));
-        for i in 0..n + 10 {
-            let s = publisher.loan_slice_uninit(payload.len()).map_err(|e| {
-                anyhow::anyhow!("transport bench: loan on `{NAV_FRAMES_SERVICE}`: {e:?}")
-            })?;
+        for i in 0..sent {
+            let s = publisher
+                .loan_slice_uninit(payload.len())
+                .map_err(|e| fail("loan", e))?;
             let mut s = s.write_from_slice(&payload);
             let mut h = h0;
             h.seq = i as u64;
             // the send time travels as the frame time (bench only): send → receive
             h.t_ns = nav_node::node::monotonic_ns();
             *s.user_header_mut() = h;
-            s.send().map_err(|e| {
-                anyhow::anyhow!("transport bench: send on `{NAV_FRAMES_SERVICE}`: {e:?}")
-            })?;
-            notifier.notify().map_err(|e| {
-                anyhow::anyhow!("transport bench: notify on `{NAV_FRAMES_SERVICE}`: {e:?}")
-            })?;
-            std::thread::sleep(Duration::from_millis(2));
+            s.send().map_err(|e| fail("send", e))?;
+            notifier.notify().map_err(|e| fail("notify", e))?;
+            std::thread::sleep(GAP);
         }
         Ok(())
     });
-    let mut lat = Vec::with_capacity(frames);
-    let deadline = Instant::now() + Duration::from_secs(30);
-    while lat.len() < frames + 10 && Instant::now() < deadline {
+    let mut lat = Vec::with_capacity(sent);
+    let deadline = Instant::now() + wait;
+    while lat.len() < sent && Instant::now() < deadline {
         if poll {
             std::hint::spin_loop();
         } else {
             let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
         }
-        while let Some(s) = sub.receive().map_err(|e| {
-            anyhow::anyhow!("transport bench: receive on `{NAV_FRAMES_SERVICE}`: {e:?}")
-        })? {
+        while let Some(s) = sub.receive().map_err(|e| fail("receive", e))? {
             let now = nav_node::node::monotonic_ns();
             lat.push((now.saturating_sub(s.user_header().t_ns) / 1000) as u32);
         }
@@ -597,11 +596,14 @@ fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Total> {
     sender
         .join()
         .map_err(|_| anyhow::anyhow!("sender thread panicked"))??;
-    let mut lat = lat.split_off(10.min(lat.len()));
+    // every frame sent must arrive: a bench over part of them would hide the loss
     anyhow::ensure!(
-        !lat.is_empty(),
-        "transport bench: no frame received on `{NAV_FRAMES_SERVICE}` within 30 s"
+        lat.len() == sent,
+        "transport bench: {} of {sent} frames received on `{NAV_FRAMES_SERVICE}` within {} s",
+        lat.len(),
+        wait.as_secs()
     );
+    let mut lat = lat.split_off(10);
     Ok(total(&mut lat))
 }
 
