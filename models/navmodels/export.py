@@ -305,6 +305,13 @@ def write_manifest(folder, export, results, provenance):
         f.write("\n".join(lines) + "\n")
 
 
+def turned(run):
+    """A frame run's camera-turn augmentation (augment.py), if it had one."""
+    if run.get("roll_deg", 0) > 0 or run.get("tilt_deg", 0) > 0:
+        return f", turned cameras (roll +-{run['roll_deg']} deg, pan/tilt +-{run['tilt_deg']} deg, share {run['turn_prob']})"
+    return ""
+
+
 def provenance(flight, export):
     runs = {}
     for key in ("frame_run", "recurrent_run"):
@@ -313,6 +320,12 @@ def provenance(flight, export):
             runs[key] = dict(run["args"], epochs_run=len(run["log"]) if key == "frame_run" else run["args"]["epochs"])
     with open(os.path.join(runs["frame_run"]["data"], "manifest.json")) as f:
         data = json.load(f)
+    lstm_data = {}
+    if runs["recurrent_run"]["data"] != runs["frame_run"]["data"]:
+        # the LSTM learnt on sequences the frame model never saw (its per-frame errors as on new data)
+        with open(os.path.join(runs["recurrent_run"]["data"], "manifest.json")) as f:
+            d = json.load(f)
+        lstm_data = {"lstm_dataset_command": " ".join(d["command"]), "lstm_dataset_seed": d["spec"]["seed"]}
     # the frame model's history: warm restarts (--resume) back to the run that started it
     chain = [runs["frame_run"]]
     while chain[-1].get("resume"):
@@ -325,7 +338,7 @@ def provenance(flight, export):
         resumed = {
             "frame_runs": [
                 f"{r['out']}: {r['modality']}, {r['epochs_run']} of {r['epochs']} epochs, lr {r['lr']}, beta {r['beta']}, "
-                f"seed {r['seed']}" + (f", RGB backbone from {r['init']}" if r.get("init") else "")
+                f"seed {r['seed']}" + (f", RGB backbone from {r['init']}" if r.get("init") else "") + turned(r)
                 for r in chain
             ],
             "frame_epochs_total": sum(r["epochs_run"] for r in chain),
@@ -342,7 +355,10 @@ def provenance(flight, export):
         "frame_beta": runs["frame_run"]["beta"],
         "lstm_epochs": runs["recurrent_run"]["epochs"],
         "lstm_seed": runs["recurrent_run"]["seed"],
+        "lstm_feature_noise": runs["recurrent_run"]["feature_noise"],
+        "lstm_turned_copies": runs["recurrent_run"].get("turn_copies", 0),
         "opset": 17,
+        **lstm_data,
         **resumed,
     }
 

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from . import geometry
+from . import augment, geometry
 from .data import Dataset
 from .net import DEPTH_SCALE, RGB_MEAN, RGB_STD, T_MEAN, T_STD, DepthBackbone, FrameHead, Recurrent, RGBBackbone
 
@@ -34,15 +34,20 @@ def seed_everything(seed):
     torch.use_deterministic_algorithms(True, warn_only=True)
 
 
-def rgb_input(pooled_u16, gain=None):
+def rgb_input(pooled_u16, gain=None, turn=None):
     x = torch.from_numpy(np.asarray(pooled_u16, dtype=np.float32)) * (1.0 / (4 * 255.0))
+    if turn is not None:
+        x = augment.warp_rgb(x, turn)
     if gain is not None:
         x = torch.clamp(x * gain.view(-1, 1, 1, 1), 0.0, 1.0)
     return (x - RGB_MEAN) / RGB_STD
 
 
-def depth_input(depth_f16):
-    return torch.from_numpy(np.asarray(depth_f16, dtype=np.float32)) * DEPTH_SCALE
+def depth_input(depth_f16, turn=None):
+    d = torch.from_numpy(np.asarray(depth_f16, dtype=np.float32))
+    if turn is not None:
+        d = augment.warp_depth(d, turn)
+    return d * DEPTH_SCALE
 
 
 def pose_loss(pred, target, beta, lam):
@@ -122,9 +127,15 @@ def train_frame(a):
         for s in range(steps_per_epoch):
             b = np.sort(perm[s * a.batch : (s + 1) * a.batch])
             gain = torch.from_numpy(rng.uniform(0.8, 1.2, len(b)).astype(np.float32))
-            x = rgb_input(train.rgb[b], gain)
-            d = depth_input(train.depth[b])
-            y = torch.from_numpy(train.pose[b])
+            y = train.pose[b]
+            turn = None
+            if a.roll_deg > 0 or a.tilt_deg > 0:
+                # the frame as a camera turned about its optical centre saw it (augment.py)
+                turn = augment.sample_rotations(rng, len(b), a.roll_deg, a.tilt_deg, a.turn_prob)
+                y = augment.rotate_pose12(y, turn)
+            x = rgb_input(train.rgb[b], gain, turn)
+            d = depth_input(train.depth[b], turn)
+            y = torch.from_numpy(y)
             lr = cosine_lr(opt, a.lr, step, total, warmup=steps_per_epoch // 2)
             loss = pose_loss(model(x, d), y, a.beta, a.lam)
             opt.zero_grad(set_to_none=True)
@@ -144,15 +155,21 @@ def train_frame(a):
         json.dump({"args": vars(a), "log": log}, f, indent=1)
 
 
-def sequence_features(model, ds):
-    """Frozen features and per-frame targets of every sequence: list of ([T,F], [T,12])."""
+def sequence_features(model, ds, turns=None):
+    """Frozen features and per-frame targets of every sequence: list of ([T,F], [T,12]).
+    turns: one camera rotation per sequence (augment.py), held for the whole sequence."""
     out = []
     model.eval()
     with torch.no_grad():
-        for g in ds.sequences:
+        for i, g in enumerate(ds.sequences):
             idx = np.arange(g["start"], g["start"] + g["length"])
-            f = model.features(rgb_input(ds.rgb[idx]), depth_input(ds.depth[idx]))
-            out.append((f, torch.from_numpy(ds.pose[idx])))
+            y = ds.pose[idx]
+            q = None
+            if turns is not None:
+                q = np.repeat(turns[i : i + 1], len(idx), axis=0)
+                y = augment.rotate_pose12(y, q)
+            f = model.features(rgb_input(ds.rgb[idx], turn=q), depth_input(ds.depth[idx], q))
+            out.append((f, torch.from_numpy(y)))
     return out
 
 
@@ -181,7 +198,15 @@ def train_lstm(a):
     frame = load_frame_model(a.frame)
     for p in frame.parameters():
         p.requires_grad_(False)
-    train_seqs = sequence_features(frame, Dataset(a.data))
+    train = Dataset(a.data)
+    train_seqs = sequence_features(frame, train)
+    # copies of every training sequence as turned cameras saw them: frames the frame model has
+    # not learnt by heart, so the LSTM sees per-frame errors like those of new data
+    rng_turn = np.random.default_rng(a.seed + 1000)
+    for k in range(a.turn_copies):
+        turns = augment.sample_rotations(rng_turn, len(train.sequences), a.roll_deg, a.tilt_deg, 1.0)
+        train_seqs += sequence_features(frame, train, turns)
+        print(f"turned copy {k + 1}/{a.turn_copies} of {len(train.sequences)} sequences", flush=True)
     eval_seqs = sequence_features(frame, Dataset(a.eval))
     feats = train_seqs[0][0].shape[1]
     rec = Recurrent(feats, frame.head, hidden=a.hidden)
@@ -240,6 +265,9 @@ def main():
     f.add_argument("--lr", type=float, default=2e-3)
     f.add_argument("--arch", choices=RGBBackbone.ARCHS, default="v1", help="RGB backbone layers (net.py)")
     f.add_argument("--head-width", type=int, default=12, help="CaDNET's trick: a wider output, first 12 used")
+    f.add_argument("--roll-deg", type=float, default=0.0, help="augmentation: camera roll up to +- this (augment.py)")
+    f.add_argument("--tilt-deg", type=float, default=0.0, help="augmentation: camera pan and tilt up to +- this")
+    f.add_argument("--turn-prob", type=float, default=0.75, help="share of frames turned when augmenting")
     r = sub.add_parser("lstm", help="LSTM over frozen features")
     r.add_argument("--frame", required=True, help="run folder of the frame model")
     r.add_argument("--epochs", type=int, default=150)
@@ -249,6 +277,9 @@ def main():
     r.add_argument("--window", type=int, default=40)
     r.add_argument("--min-window", type=int, default=16)
     r.add_argument("--feature-noise", type=float, default=0.05)
+    r.add_argument("--turn-copies", type=int, default=0, help="turned copies of the training sequences")
+    r.add_argument("--roll-deg", type=float, default=10.0, help="their camera roll, up to +- this")
+    r.add_argument("--tilt-deg", type=float, default=1.0, help="their camera pan and tilt, up to +- this")
     for s in (f, r):
         s.add_argument("--data", required=True)
         s.add_argument("--eval", required=True)

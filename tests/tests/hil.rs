@@ -28,11 +28,12 @@ fn metrics(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
 
-/// The committed flight model reaches 4.56° and e_t 0.0174 on this short held-out run (seed 41,
+/// The committed flight model reaches 2.81° and e_t 0.0137 on this short held-out run (seed 41,
 /// 40 frames; the run is deterministic). The bounds leave room for float differences between
-/// CPUs, not for a regression of the chain: an untrained model scores above 15°.
-const E_Q_MEAN_DEG_MAX: f64 = 6.0;
-const E_T_MEAN_MAX: f64 = 0.03;
+/// CPUs, not for a regression of the chain: an untrained model scores above 15°, the flight
+/// model before the turned-camera training 4.56° / 0.0174.
+const E_Q_MEAN_DEG_MAX: f64 = 4.5;
+const E_T_MEAN_MAX: f64 = 0.025;
 
 #[test]
 fn a_short_hil_run_writes_its_evidence_and_meets_the_scenarios_accuracy() {
