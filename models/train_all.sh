@@ -26,11 +26,12 @@ stage fused2    frame --modality fused --epochs 28 --lr 5e-4 --seed 2 --resume r
 stage fused3_b3 frame --modality fused --epochs 20 --lr 5e-4 --seed 3 --beta 3 --threads 1 --resume runs/fused2
 stage fused4_b10 frame --modality fused --epochs 14 --lr 5e-4 --seed 4 --beta 10 --threads 1 --resume runs/fused3_b3
 stage fused5_b20 frame --modality fused --epochs 10 --lr 5e-4 --seed 5 --beta 20 --threads 2 --resume runs/fused4_b10
-# then one with turned cameras (navmodels/augment.py): rolls up to +-20 deg, pan and tilt up to +-1.5 deg
+# then two with turned cameras (navmodels/augment.py): rolls up to +-20 deg, pan and tilt up to +-1.5 deg
 stage fused6_r20 frame --modality fused --epochs 18 --lr 5e-4 --seed 6 --beta 20 --threads 1 --roll-deg 20 --tilt-deg 1.5 --resume runs/fused5_b20
+stage fused7_r20 frame --modality fused --epochs 10 --lr 3e-4 --seed 7 --beta 20 --threads 2 --roll-deg 20 --tilt-deg 1.5 --resume runs/fused6_r20
 stage rgb_lstm  lstm  --frame runs/rgb
 # the flight LSTM learns on the seed-3 sequences (and one turned copy of each), whose per-frame
 # errors are those of new data; on the training frames the frame model is nearly exact
-DATA=data/lstm stage fused6_r20_lstm_s3 lstm --frame runs/fused6_r20 --feature-noise 0.02 --threads 1 --turn-copies 1 --roll-deg 20 --tilt-deg 1.5 --epochs 25
-$PY -m navmodels.export --frame runs/fused6_r20 --recurrent runs/fused6_r20_lstm_s3 --out flight
-$PY -m navmodels.evaluate --flight flight --eval data/eval --ablation-rgb runs/rgb runs/rgb_lstm --ablation-cnn runs/fused6_r20
+DATA=data/lstm stage fused7_r20_lstm_s3 lstm --frame runs/fused7_r20 --feature-noise 0.02 --threads 2 --turn-copies 1 --roll-deg 20 --tilt-deg 1.5 --epochs 25
+$PY -m navmodels.export --frame runs/fused7_r20 --recurrent runs/fused7_r20_lstm_s3 --out flight
+$PY -m navmodels.evaluate --flight flight --eval data/eval --ablation-rgb runs/rgb runs/rgb_lstm --ablation-cnn runs/fused7_r20

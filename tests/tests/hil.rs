@@ -28,7 +28,7 @@ fn metrics(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
 
-/// The committed flight model reaches 2.81° and e_t 0.0137 on this short held-out run (seed 41,
+/// The committed flight model reaches 2.55° and e_t 0.0100 on this short held-out run (seed 41,
 /// 40 frames; the run is deterministic). The bounds leave room for float differences between
 /// CPUs, not for a regression of the chain: an untrained model scores above 15°, the flight
 /// model before the turned-camera training 4.56° / 0.0174.
