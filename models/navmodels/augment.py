@@ -14,7 +14,7 @@ learnt to 0.9 degrees while the held-out frames score 5 degrees. Pan and tilt ar
 (they move the target across the image, and the envelope keeps it near the centre).
 
 Works on the training tensors: RGB as the 2x2-pooled image in [0, 1] before normalisation, depth
-in metres at the depth map's size.
+in metres at the depth map's size, with the intrinsics the dataset's manifest records (`Camera`).
 """
 
 import math
@@ -23,21 +23,15 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-# Default camera (DESIGN section 4): 405 x 281 RGB, 18 degrees horizontal field of view, square
-# pixels, principal point at the centre ((W - 1) / 2, (H - 1) / 2); depth 203 x 141 on the same field.
-RGB_W, RGB_H, HFOV_DEG = 405, 281, 18.0
-FX = RGB_W / 2.0 / math.tan(math.radians(HFOV_DEG) / 2.0)
-CX, CY = (RGB_W - 1) / 2.0, (RGB_H - 1) / 2.0
+class Camera:
+    """The intrinsics of a sim-feeder dataset (the "camera" of its manifest.json) as the warps use
+    them: (fx, fy, cx, cy) of the 2x2-pooled RGB image and of the depth map."""
 
-
-def pooled_intrinsics():
-    """Pooled pixel i averages RGB pixels 2i and 2i + 1, so it sits at RGB coordinate 2i + 1/2."""
-    return FX / 2.0, FX / 2.0, (CX - 0.5) / 2.0, (CY - 0.5) / 2.0
-
-
-def depth_intrinsics(w=203, h=141):
-    sx, sy = (w - 1) / (RGB_W - 1), (h - 1) / (RGB_H - 1)
-    return FX * sx, FX * sy, CX * sx, CY * sy
+    def __init__(self, camera):
+        rgb, depth = camera["rgb"], camera["depth"]
+        # pooled pixel i averages RGB pixels 2i and 2i + 1, so it sits at RGB coordinate 2i + 1/2
+        self.pooled = (rgb["fx"] / 2.0, rgb["fy"] / 2.0, (rgb["cx"] - 0.5) / 2.0, (rgb["cy"] - 0.5) / 2.0)
+        self.depth = (depth["fx"], depth["fy"], depth["cx"], depth["cy"])
 
 
 def rot(axis, a):
@@ -98,27 +92,27 @@ def _turned(q):
     return np.flatnonzero(np.abs(np.asarray(q) - np.eye(3)).max(axis=(1, 2)) > 0)
 
 
-def warp_rgb(x, q):
+def warp_rgb(x, q, camera):
     """x [N,3,H,W] pooled RGB in [0,1] -> the turned cameras' images (bilinear, black outside)."""
     turned = _turned(q)
     if len(turned) == 0:
         return x
     h, w = x.shape[2:]
-    grid, _ = _source_grid(np.asarray(q)[turned], pooled_intrinsics(), w, h)
+    grid, _ = _source_grid(np.asarray(q)[turned], camera.pooled, w, h)
     out = x.clone()
     i = torch.from_numpy(turned)
     out[i] = F.grid_sample(x[i], grid, mode="bilinear", padding_mode="zeros", align_corners=True)
     return out
 
 
-def warp_depth(d, q):
+def warp_depth(d, q, camera):
     """d [N,1,H,W] range along +Z in metres, 0 = no depth -> the turned cameras' depth maps
     (nearest neighbour, so holes stay holes and no range is blended across an edge)."""
     turned = _turned(q)
     if len(turned) == 0:
         return d
     h, w = d.shape[2:]
-    grid, factor = _source_grid(np.asarray(q)[turned], depth_intrinsics(w, h), w, h)
+    grid, factor = _source_grid(np.asarray(q)[turned], camera.depth, w, h)
     out = d.clone()
     i = torch.from_numpy(turned)
     out[i] = F.grid_sample(d[i], grid, mode="nearest", padding_mode="zeros", align_corners=True) * factor
@@ -141,6 +135,8 @@ def _selfcheck():
     (R, t), splatted into a depth map and drawn as blobs into an RGB image (one per image), land
     after the warp where the rotated label (Q R, Q t) projects them, at the rotated label's range."""
     rng = np.random.default_rng(7)
+    f = 1278.5  # pixels: about the default camera's (18 degrees over 405 pixels)
+    camera = Camera({"rgb": {"fx": f, "fy": f, "cx": 202.0, "cy": 140.0}, "depth": {"fx": f / 2, "fy": f / 2, "cx": 101.0, "cy": 70.0}})
     worst_px, worst_m, checked = 0.0, 0.0, 0
     for _ in range(20):
         q = sample_rotations(rng, 1, 10.0, 1.0, 1.0)
@@ -151,7 +147,7 @@ def _selfcheck():
         r2, t2 = label[:9].reshape(3, 3).T, label[9:]
         for p in rng.uniform(-0.12, 0.12, size=(6, 3)):  # target frame, inside the field of view
             x, x2 = r @ p + t, r2 @ p + t2
-            for (fx, fy, cx, cy), (w, h), depth in ((depth_intrinsics(), (203, 141), True), (pooled_intrinsics(), (202, 140), False)):
+            for (fx, fy, cx, cy), (w, h), depth in ((camera.depth, (203, 141), True), (camera.pooled, (202, 140), False)):
                 u, v = fx * x[0] / x[2] + cx, fy * x[1] / x[2] + cy
                 u2, v2 = fx * x2[0] / x2[2] + cx, fy * x2[1] / x2[2] + cy
                 if not all(3 <= a < b - 3 for a, b in ((u, w), (v, h), (u2, w), (v2, h))):
@@ -161,12 +157,12 @@ def _selfcheck():
                 if depth:
                     iu, iv = int(round(u)), int(round(v))
                     img[0, 0, iv - 1 : iv + 2, iu - 1 : iu + 2] = float(x[2])
-                    out = warp_depth(img, q)[0, 0]
+                    out = warp_depth(img, q, camera)[0, 0]
                     worst_m = max(worst_m, abs(float(out[int(round(v2)), int(round(u2))]) - x2[2]))
                 else:
                     uu, vv = torch.meshgrid(torch.arange(w), torch.arange(h), indexing="xy")
                     img[0, 0] = torch.exp(-((uu - u) ** 2 + (vv - v) ** 2) / 2.0)
-                    j = int(torch.argmax(warp_rgb(img, q)))
+                    j = int(torch.argmax(warp_rgb(img, q, camera)))
                     worst_px = max(worst_px, math.hypot(j % w - u2, j // w - v2))
     print(f"augment self-check, {checked} points: blob peaks within {worst_px:.2f} px, ranges within {worst_m * 1000:.2f} mm")
     assert checked > 100 and worst_px <= 0.75 and worst_m <= 0.001, "warp and rotated label disagree"

@@ -90,6 +90,8 @@ class Dataset:
         with open(os.path.join(cache, "meta.json")) as f:
             self.meta = json.load(f)
         self.sequences = [g for g in self.meta["groups"] if g["name"] != "singles"]
+        with open(os.path.join(root, "manifest.json")) as f:
+            self.camera = json.load(f)["camera"]  # the intrinsics the frames were rendered with
 
     def __len__(self):
         return len(self.pose)

@@ -312,6 +312,13 @@ def turned(run):
     return ""
 
 
+def lstm_turns(run):
+    """The turns of an LSTM run's turned copies of its sequences, if it had any."""
+    if run.get("turn_copies", 0) > 0:
+        return {"lstm_turns": f"roll +-{run['roll_deg']} deg, pan/tilt +-{run['tilt_deg']} deg, held over each sequence"}
+    return {}
+
+
 def provenance(flight, export):
     runs = {}
     for key in ("frame_run", "recurrent_run"):
@@ -357,6 +364,7 @@ def provenance(flight, export):
         "lstm_seed": runs["recurrent_run"]["seed"],
         "lstm_feature_noise": runs["recurrent_run"]["feature_noise"],
         "lstm_turned_copies": runs["recurrent_run"].get("turn_copies", 0),
+        **lstm_turns(runs["recurrent_run"]),
         "opset": 17,
         **lstm_data,
         **resumed,

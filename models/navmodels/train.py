@@ -7,7 +7,9 @@ backbone features.
 
 Loss on the 12 values: mean |t - t*| on normalised translation + beta * mean |R - R*| over the 9
 rotation entries (seed 002's linearly weighted loss) + lambda * ||R^T R - I||^2 (orthogonality).
-Fixed seeds; deterministic algorithms where torch has them.
+Augmentation: brightness, and with --roll-deg / --tilt-deg frames (frame) or turned copies of
+whole sequences (lstm --turn-copies) as a camera turned about its optical centre saw them
+(augment.py). Fixed seeds; deterministic algorithms where torch has them.
 """
 
 import argparse
@@ -35,9 +37,10 @@ def seed_everything(seed):
 
 
 def rgb_input(pooled_u16, gain=None, turn=None):
+    """turn: (rotations [N,3,3], augment.Camera) to show the frames as turned cameras saw them."""
     x = torch.from_numpy(np.asarray(pooled_u16, dtype=np.float32)) * (1.0 / (4 * 255.0))
     if turn is not None:
-        x = augment.warp_rgb(x, turn)
+        x = augment.warp_rgb(x, *turn)
     if gain is not None:
         x = torch.clamp(x * gain.view(-1, 1, 1, 1), 0.0, 1.0)
     return (x - RGB_MEAN) / RGB_STD
@@ -46,7 +49,7 @@ def rgb_input(pooled_u16, gain=None, turn=None):
 def depth_input(depth_f16, turn=None):
     d = torch.from_numpy(np.asarray(depth_f16, dtype=np.float32))
     if turn is not None:
-        d = augment.warp_depth(d, turn)
+        d = augment.warp_depth(d, *turn)
     return d * DEPTH_SCALE
 
 
@@ -101,6 +104,7 @@ def cosine_lr(opt, base, step, total, warmup):
 def train_frame(a):
     seed_everything(a.seed)
     train, ev = Dataset(a.data), Dataset(a.eval)
+    camera = augment.Camera(train.camera)
     model = FrameModel(a.modality, head_width=a.head_width, arch=a.arch)
     if a.resume:
         # a fresh schedule from every weight of an earlier run of the same model (a warm restart)
@@ -131,8 +135,9 @@ def train_frame(a):
             turn = None
             if a.roll_deg > 0 or a.tilt_deg > 0:
                 # the frame as a camera turned about its optical centre saw it (augment.py)
-                turn = augment.sample_rotations(rng, len(b), a.roll_deg, a.tilt_deg, a.turn_prob)
-                y = augment.rotate_pose12(y, turn)
+                q = augment.sample_rotations(rng, len(b), a.roll_deg, a.tilt_deg, a.turn_prob)
+                y = augment.rotate_pose12(y, q)
+                turn = (q, camera)
             x = rgb_input(train.rgb[b], gain, turn)
             d = depth_input(train.depth[b], turn)
             y = torch.from_numpy(y)
@@ -164,11 +169,12 @@ def sequence_features(model, ds, turns=None):
         for i, g in enumerate(ds.sequences):
             idx = np.arange(g["start"], g["start"] + g["length"])
             y = ds.pose[idx]
-            q = None
+            turn = None
             if turns is not None:
                 q = np.repeat(turns[i : i + 1], len(idx), axis=0)
                 y = augment.rotate_pose12(y, q)
-            f = model.features(rgb_input(ds.rgb[idx], turn=q), depth_input(ds.depth[idx], q))
+                turn = (q, augment.Camera(ds.camera))
+            f = model.features(rgb_input(ds.rgb[idx], turn=turn), depth_input(ds.depth[idx], turn))
             out.append((f, torch.from_numpy(y)))
     return out
 
