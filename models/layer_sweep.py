@@ -4,7 +4,7 @@ and timed through tract (as nav-node loads it) and onnxruntime, one thread, same
   models/.venv/bin/python models/layer_sweep.py [--core 0] [--runs 300] [--repeats 3] [--out DIR]
 
 Needs torch (the export) and the tract timer:
-  cargo build --release -p nav-node --example onnx_time
+  cargo build --release -p nav-pipeline --example onnx_time
 Prints, per candidate, parameters, MFLOP, p50 in each runtime (best of --repeats runs of --runs
 frames, the machines being noisy) and the ratio tract / onnxruntime. Random weights: the time of
 these graphs does not depend on their values. Input: the 2x2-pooled RGB image the node feeds.
@@ -72,7 +72,7 @@ def main():
     p.add_argument("--out", help="keep the ONNX files here (default: a temporary folder)")
     a = p.parse_args()
     if not os.access(a.timer, os.X_OK):
-        sys.exit(f"layer_sweep: {a.timer} not found: cargo build --release -p nav-node --example onnx_time")
+        sys.exit(f"layer_sweep: {a.timer} not found: cargo build --release -p nav-pipeline --example onnx_time")
     os.sched_setaffinity(0, {a.core})  # the timer inherits it
     torch.manual_seed(0)
     torch.set_num_threads(1)

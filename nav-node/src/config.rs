@@ -1,7 +1,13 @@
 //! The node's one TOML configuration file, validated; every number carries its unit in its name.
+//! The pipeline's sections (camera, validation, gate, tracker, threads) are nav-pipeline's
+//! types; the rest (model, timing, services, real-time, logging) is the node's own.
 
 use std::path::{Path, PathBuf};
 
+use nav_pipeline::config::{
+    CameraConfig, GateConfig, PipelineConfig, ThreadsConfig, TrackerConfig, ValidationConfig,
+    positive,
+};
 use serde::Deserialize;
 
 /// Why a configuration was refused. Every variant names the file and the key.
@@ -65,66 +71,6 @@ pub struct ModelConfig {
     pub manifest: PathBuf,
 }
 
-/// `[camera]`: the frame geometry the node expects (checked against the model manifest).
-#[derive(Debug, Clone, Copy, Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct CameraConfig {
-    /// RGB width, pixels.
-    pub rgb_width: u32,
-    /// RGB height, pixels.
-    pub rgb_height: u32,
-    /// Depth width, pixels.
-    pub depth_width: u32,
-    /// Depth height, pixels.
-    pub depth_height: u32,
-}
-
-/// `[validation]`: frame content checks.
-#[derive(Debug, Clone, Copy, Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct ValidationConfig {
-    /// Smallest fraction of depth pixels with a measurement; below it the frame is rejected.
-    pub min_valid_depth_fraction: f64,
-    /// An RGB image whose pixel values all lie within this many DN is blank (e.g. all black).
-    pub blank_image_max_spread_dn: u8,
-    /// Largest plausible depth, m; larger values are treated as corrupt.
-    pub max_depth_m: f32,
-}
-
-/// `[gate]`: SO(3) and motion-consistency gates (DESIGN §6).
-#[derive(Debug, Clone, Copy, Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct GateConfig {
-    /// Largest accepted ‖RᵀR − I‖_F of the raw estimate.
-    pub tau_orth: f64,
-    /// Largest accepted |det R − 1| of the raw estimate.
-    pub tau_det: f64,
-    /// Motion-consistency gate on.
-    pub motion_gate: bool,
-    /// Largest rotation rate since the last valid pose, deg/s.
-    pub max_rate_deg_s: f64,
-    /// Largest translation rate since the last valid pose, m/s.
-    pub max_speed_m_s: f64,
-    /// Allowance added to both motion bounds: rotation, deg.
-    pub motion_margin_deg: f64,
-    /// Allowance added to both motion bounds: translation, m.
-    pub motion_margin_m: f64,
-}
-
-/// `[tracker]`: the state machine's limits.
-#[derive(Debug, Clone, Copy, Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrackerConfig {
-    /// Accepted frames flagged not converged after start, reset or LOST (ACQUIRING).
-    pub acquire_frames: u32,
-    /// Consecutive rejected frames after which the node goes LOST and resets.
-    pub max_consecutive_rejects: u32,
-    /// A gap between frame times longer than this means LOST, ms.
-    pub max_gap_ms: f64,
-    /// Recomputes tried after a rejection (each from a fresh LSTM state), 0 or 1.
-    pub max_recomputes: u32,
-}
-
 /// `[timing]`.
 #[derive(Debug, Clone, Copy, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
@@ -137,17 +83,6 @@ pub struct TimingConfig {
     pub health_period_ms: f64,
     /// No frame for this long sets the input-stale flag, ms.
     pub input_stale_ms: f64,
-}
-
-/// `[threads]`.
-#[derive(Debug, Clone, Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct ThreadsConfig {
-    /// 1: backbones in sequence; 2: RGB and depth backbones on two threads.
-    pub backbones: u32,
-    /// Cores to pin the main and the second backbone thread to (empty: no pinning).
-    #[serde(default)]
-    pub pin_cores: Vec<usize>,
 }
 
 /// `[services]`.
@@ -267,90 +202,39 @@ impl Config {
         std::fs::canonicalize(&p).unwrap_or(p)
     }
 
+    /// The pipeline's part of this configuration.
+    pub fn pipeline(&self) -> PipelineConfig {
+        PipelineConfig {
+            camera: self.camera,
+            validation: self.validation,
+            gate: self.gate,
+            tracker: self.tracker,
+            threads: self.threads.clone(),
+        }
+    }
+
     fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |key, value: String, rule| ConfigError::Value {
+        let value = |e: nav_pipeline::config::ValueError| ConfigError::Value {
             path: self.path.clone(),
-            key,
-            value,
-            rule,
+            key: e.key,
+            value: e.value,
+            rule: e.rule,
         };
-        let positive = |key, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(bad(key, v.to_string(), "must be a positive number"))
-            }
-        };
-        for (key, v) in [
-            ("camera.rgb_width", self.camera.rgb_width),
-            ("camera.rgb_height", self.camera.rgb_height),
-            ("camera.depth_width", self.camera.depth_width),
-            ("camera.depth_height", self.camera.depth_height),
-        ] {
-            if v == 0 || v > 8192 {
-                return Err(bad(key, v.to_string(), "must be 1..=8192 pixels"));
-            }
-        }
-        let f = self.validation.min_valid_depth_fraction;
-        if !(0.0..=1.0).contains(&f) {
-            return Err(bad(
-                "validation.min_valid_depth_fraction",
-                f.to_string(),
-                "must be in [0, 1]",
-            ));
-        }
-        positive("validation.max_depth_m", self.validation.max_depth_m as f64)?;
-        positive("gate.tau_orth", self.gate.tau_orth)?;
-        positive("gate.tau_det", self.gate.tau_det)?;
-        positive("gate.max_rate_deg_s", self.gate.max_rate_deg_s)?;
-        positive("gate.max_speed_m_s", self.gate.max_speed_m_s)?;
-        for (key, v) in [
-            ("gate.motion_margin_deg", self.gate.motion_margin_deg),
-            ("gate.motion_margin_m", self.gate.motion_margin_m),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(key, v.to_string(), "must be a number ≥ 0"));
-            }
-        }
-        if self.tracker.max_consecutive_rejects == 0 {
-            return Err(bad(
-                "tracker.max_consecutive_rejects",
-                "0".into(),
-                "must be at least 1",
-            ));
-        }
-        if self.tracker.max_recomputes > 1 {
-            return Err(bad(
-                "tracker.max_recomputes",
-                self.tracker.max_recomputes.to_string(),
-                "must be 0 or 1 (the recompute is from a fresh state; a second one would repeat it)",
-            ));
-        }
-        positive("tracker.max_gap_ms", self.tracker.max_gap_ms)?;
+        self.pipeline().validate().map_err(value)?;
         if self.realtime.sched_fifo_priority > 99 {
-            return Err(bad(
-                "realtime.sched_fifo_priority",
-                self.realtime.sched_fifo_priority.to_string(),
-                "must be 0 (normal scheduling) or 1..=99",
-            ));
+            return Err(value(nav_pipeline::config::ValueError {
+                key: "realtime.sched_fifo_priority",
+                value: self.realtime.sched_fifo_priority.to_string(),
+                rule: "must be 0 (normal scheduling) or 1..=99",
+            }));
         }
-        positive("timing.deadline_ms", self.timing.deadline_ms)?;
-        positive("timing.health_period_ms", self.timing.health_period_ms)?;
-        positive("timing.input_stale_ms", self.timing.input_stale_ms)?;
-        positive("logging.warn_interval_ms", self.logging.warn_interval_ms)?;
-        if !matches!(self.threads.backbones, 1 | 2) {
-            return Err(bad(
-                "threads.backbones",
-                self.threads.backbones.to_string(),
-                "must be 1 or 2",
-            ));
-        }
-        if self.threads.pin_cores.len() > 2 {
-            return Err(bad(
-                "threads.pin_cores",
-                format!("{:?}", self.threads.pin_cores),
-                "lists at most 2 cores",
-            ));
+        for (key, v) in [
+            ("timing.deadline_ms", self.timing.deadline_ms),
+            ("timing.health_period_ms", self.timing.health_period_ms),
+            ("timing.input_stale_ms", self.timing.input_stale_ms),
+            ("logging.warn_interval_ms", self.logging.warn_interval_ms),
+        ] {
+            positive(key, v).map_err(value)?;
         }
         Ok(())
     }

@@ -1,15 +1,28 @@
-//! `nav-node run | check | bench` (DESIGN §11).
+//! # nav-node: the flight node, `nav-node run | check | bench` (DESIGN §11)
+//!
+//! A thin binary around the pure pipeline (nav-pipeline): [`node`] runs it between the
+//! iceoryx2 services (frames in on `nav/frames`, a pose per frame out on `nav/pose`, health at
+//! its period on `nav/health`, commands on `nav/command`); [`check`] explains what a
+//! configuration resolves to; [`bench`] measures the budget offline. It links no test
+//! equipment (tests/dependency_rule.rs checks it).
+#![warn(missing_docs)]
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use nav_node::config::{Config, LogFormat};
-use nav_node::manifest::Manifest;
-use nav_node::pipeline::Pipeline;
+use nav_pipeline::Pipeline;
+use nav_pipeline::manifest::Manifest;
+
+use crate::config::{Config, LogFormat};
 
 mod bench;
+mod check;
+mod config;
+mod node;
+mod realtime;
+mod sys;
 
 #[derive(Parser)]
 #[command(
@@ -36,7 +49,7 @@ enum Command {
         #[arg(long, default_value = "deploy/config/nav-node.toml")]
         config: PathBuf,
     },
-    /// Per-stage latency, offline (no IPC), on synthetic frames.
+    /// Per-stage latency, offline (no IPC), on synthetic or recorded frames.
     Bench(bench::BenchArgs),
 }
 
@@ -66,7 +79,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
         Command::Run { config } => run(&config),
-        Command::Check { config } => check(&config),
+        Command::Check { config } => check::check(&config),
         Command::Bench(a) => bench::run(a),
     };
     match r {
@@ -82,7 +95,7 @@ fn run(config: &Path) -> anyhow::Result<ExitCode> {
     let (cfg, manifest) = load(config)?;
     init_logging(&cfg);
     // before the models load: pages locked from here on, the backbone thread inherits the policy
-    let rt = nav_node::realtime::apply(&cfg).map_err(|r| {
+    let rt = realtime::apply(&cfg).map_err(|r| {
         anyhow::anyhow!(
             "config {}: {r} (realtime.on_failure = \"stop\")",
             cfg.path.display()
@@ -95,107 +108,13 @@ fn run(config: &Path) -> anyhow::Result<ExitCode> {
         tracing::warn!("real-time setting not applied, continuing without it: {r}");
     }
     tracing::info!(model = %manifest.path.display(), model_id = format!("{:016x}", manifest.model_id), "loading models");
-    let pipeline = Pipeline::new(&cfg, &manifest)?;
-    nav_node::node::run(&cfg, pipeline)?;
+    let pipeline = build_pipeline(&cfg, &manifest)?;
+    node::run(&cfg, pipeline)?;
     Ok(ExitCode::SUCCESS)
 }
 
-fn check(config: &Path) -> anyhow::Result<ExitCode> {
-    let (cfg, manifest) = load(config)?;
-    println!("config     {}", cfg.path.display());
-    println!(
-        "manifest   {} (model id {:016x}, {} parameters)",
-        manifest.path.display(),
-        manifest.model_id,
-        manifest.parameters
-    );
-    for (name, f) in &manifest.files {
-        let ins: Vec<String> = f
-            .inputs
-            .iter()
-            .map(|t| format!("{} {:?}", t.name, t.shape))
-            .collect();
-        let outs: Vec<String> = f
-            .outputs
-            .iter()
-            .map(|t| format!("{} {:?}", t.name, t.shape))
-            .collect();
-        println!(
-            "  {name:<10} {} sha256 ok; in {}; out {}; {:.1} MFLOP",
-            f.file,
-            ins.join(", "),
-            outs.join(", "),
-            f.flops as f64 / 1e6
-        );
-    }
-    println!(
-        "camera     rgb {}x{}, depth {}x{} (matches the model inputs)",
-        cfg.camera.rgb_width,
-        cfg.camera.rgb_height,
-        cfg.camera.depth_width,
-        cfg.camera.depth_height
-    );
-    println!(
-        "gate       tau_orth {}, tau_det {}, motion gate {} ({} deg/s + {} deg, {} m/s + {} m)",
-        cfg.gate.tau_orth,
-        cfg.gate.tau_det,
-        if cfg.gate.motion_gate { "on" } else { "off" },
-        cfg.gate.max_rate_deg_s,
-        cfg.gate.motion_margin_deg,
-        cfg.gate.max_speed_m_s,
-        cfg.gate.motion_margin_m
-    );
-    println!(
-        "tracker    acquire {} frames, LOST after {} rejects or a {} ms gap, {} recompute(s)",
-        cfg.tracker.acquire_frames,
-        cfg.tracker.max_consecutive_rejects,
-        cfg.tracker.max_gap_ms,
-        cfg.tracker.max_recomputes
-    );
-    let ipc = nav_node::node::ipc_config(&cfg);
-    println!(
-        "timing     {:?} pacing, deadline {} ms, health every {} ms; {} backbone thread(s); iceoryx2 prefix {}",
-        cfg.timing.pacing,
-        cfg.timing.deadline_ms,
-        cfg.timing.health_period_ms,
-        cfg.threads.backbones,
-        ipc.prefix.as_deref().unwrap_or("(default)")
-    );
-    let rt = &cfg.realtime;
-    println!(
-        "realtime   mlockall {}, {}, pin cores {:?}; when refused: {:?}",
-        if rt.mlockall { "on" } else { "off" },
-        match rt.sched_fifo_priority {
-            0 => "normal scheduling".to_string(),
-            p => format!("SCHED_FIFO priority {p}"),
-        },
-        cfg.threads.pin_cores,
-        rt.on_failure
-    );
-    // the budget: load the models and time each stage on synthetic frames
-    let pipeline = Pipeline::new(&cfg, &manifest)?;
-    let report = bench::measure(
-        pipeline,
-        &cfg,
-        &manifest,
-        &bench::FrameSet::synthetic(&cfg, 4),
-        30,
-    )?;
-    println!(
-        "budget     per-stage latency over 30 frames after warm-up (p50 / p99 µs), deadline {} ms:",
-        cfg.timing.deadline_ms
-    );
-    for s in &report.stages {
-        println!("  {:<16} {:>8} / {:>8}", s.name, s.p50_us, s.p99_us);
-    }
-    let margin = cfg.timing.deadline_ms * 1000.0 - report.total.p99_us as f64;
-    println!(
-        "  {:<16} {:>8} / {:>8}   margin to the deadline at p99: {:.0} µs ({:.0} %)",
-        "total",
-        report.total.p50_us,
-        report.total.p99_us,
-        margin,
-        100.0 * margin / (cfg.timing.deadline_ms * 1000.0)
-    );
-    Ok(ExitCode::SUCCESS)
+/// Builds the pipeline of `cfg`; a refusal names the config file.
+pub fn build_pipeline(cfg: &Config, manifest: &Manifest) -> anyhow::Result<Pipeline> {
+    Pipeline::new(&cfg.pipeline(), manifest)
+        .with_context(|| format!("config {}", cfg.path.display()))
 }

@@ -3,6 +3,7 @@
 //! inherit the scheduling policy). Not part of the pipeline.
 
 use crate::config::{Config, OnFailure};
+use nav_pipeline::backbones::pin_current_thread;
 
 /// A setting that was asked for and refused, with what to do about it.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,6 +36,7 @@ fn errno() -> std::io::Error {
 /// Applies `[realtime]` and the main thread's pin of `[threads] pin_cores` to the calling
 /// thread and process. Returns an error only when something was refused and
 /// `on_failure = "stop"`.
+#[allow(unsafe_code)] // mlockall(2), sched_setscheduler(2)
 pub fn apply(cfg: &Config) -> Result<Applied, Refused> {
     let rt = &cfg.realtime;
     let mut out = Applied::default();
@@ -73,7 +75,7 @@ pub fn apply(cfg: &Config) -> Result<Applied, Refused> {
         }
     }
     if let Some(&core) = cfg.threads.pin_cores.first() {
-        if crate::backbones::pin_current_thread(core) {
+        if pin_current_thread(core) {
             out.done.push(format!("main thread pinned to core {core}"));
         } else {
             out.refused.push(Refused {

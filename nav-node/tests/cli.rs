@@ -140,21 +140,26 @@ fn bench(args: &[&str]) -> (Option<i32>, String, String) {
 fn bench_json_has_the_keys_scripts_read_and_the_budget_sets_the_exit_code() {
     let dir = tempfile::tempdir().unwrap();
     let svg = dir.path().join("latency.svg");
-    let (code, out, err) = bench(&[
-        "--frames",
-        "20",
-        "--json",
-        "--period-ms",
-        "1000",
-        "--histogram",
-        svg.to_str().unwrap(),
-    ]);
+    let args = ["--frames", "20", "--json", "--period-ms", "1000"];
+    let hist = ["--histogram", svg.to_str().unwrap()];
+    let (code, out, err) = bench(&[&args[..], &hist[..]].concat());
+    if cfg!(feature = "histogram") {
+        assert_eq!(code, Some(0), "{err}");
+        let plot = std::fs::read_to_string(&svg).unwrap();
+        assert!(
+            plot.starts_with("<svg") && plot.contains("p99.9") && plot.ends_with("</svg>"),
+            "{plot}"
+        );
+    } else {
+        // a flight build has no plots, and says how to get them
+        assert_eq!(code, Some(1), "{out}");
+        assert!(
+            err.contains("latency.svg") && err.contains("--features histogram"),
+            "{err}"
+        );
+    }
+    let (code, out, err) = bench(&args);
     assert_eq!(code, Some(0), "{err}");
-    let plot = std::fs::read_to_string(&svg).unwrap();
-    assert!(
-        plot.starts_with("<svg") && plot.contains("p99.9") && plot.ends_with("</svg>"),
-        "{plot}"
-    );
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     let names: Vec<&str> = v["stages"]
         .as_array()
@@ -285,7 +290,7 @@ fn record(path: &Path, frames: usize, camera: Option<sim_feeder::camera::CameraM
 }
 
 #[test]
-fn bench_measures_recorded_or_rendered_frames_and_refuses_ones_the_config_cannot_take() {
+fn bench_measures_recorded_or_synthetic_frames_and_refuses_ones_the_config_cannot_take() {
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("approach.mcap");
     record(&rec, 12, None);
@@ -312,13 +317,10 @@ fn bench_measures_recorded_or_rendered_frames_and_refuses_ones_the_config_cannot
         .unwrap()
         .payload_len;
     assert_eq!(v["frames_bytes"], 12 * u64::from(frame_bytes), "{out}");
-    // the default: a rendered scenario
-    let (code, out, err) = bench(&["--frames", "5", "--seed", "2"]);
+    // the default: synthetic frames of the configured geometry
+    let (code, out, err) = bench(&["--frames", "5"]);
     assert_eq!(code, Some(0), "{err}");
-    assert!(
-        out.contains("rendered scenario approach seed 2 (15 distinct frames), 1 pass(es)"),
-        "{out}"
-    );
+    assert!(out.contains("frames: synthetic, 4 pass(es)"), "{out}");
     // frames of another geometry are refused, naming the file and both geometries
     let small = dir.path().join("small.mcap");
     record(
@@ -332,17 +334,21 @@ fn bench_measures_recorded_or_rendered_frames_and_refuses_ones_the_config_cannot
         err.contains("small.mcap") && err.contains("RGB 320×240") && err.contains("RGB 405×281"),
         "{err}"
     );
-    // a missing recording, an unknown scenario, and two frame sources at once
+    // a missing recording; a scenario, which the flight binary does not render: the error
+    // gives the sim-feeder command that makes its recording; two frame sources at once
     let (code, _, err) = bench(&["--recording", "/nonexistent/x.mcap"]);
     assert_eq!(code, Some(1));
     assert!(err.contains("/nonexistent/x.mcap"), "{err}");
-    let (code, _, err) = bench(&["--scenario", "docking"]);
+    let (code, _, err) = bench(&["--scenario", "tumble", "--seed", "4", "--frames", "30"]);
     assert_eq!(code, Some(1));
     assert!(
-        err.contains("`docking`") && err.contains("fly-around"),
+        err.contains("sim-feeder render --scenario tumble --seed 4 --frames 40")
+            && err.contains("--recording runs/bench-tumble-4.mcap"),
         "{err}"
     );
     let (code, _, err) = bench(&["--synthetic", "--scenario", "tumble"]);
+    assert_eq!(code, Some(2), "{err}");
+    let (code, _, err) = bench(&["--synthetic", "--recording", "x.mcap"]);
     assert_eq!(code, Some(2), "{err}");
 }
 

@@ -176,6 +176,7 @@ struct NodeProcess {
 }
 
 impl NodeProcess {
+    #[allow(unsafe_code)] // kill(2)
     fn stop(mut self) -> Option<std::process::ExitStatus> {
         // SAFETY: kill(2) on our own child's pid (SIGINT: the node stops cleanly)
         unsafe { libc::kill(self.child.id() as i32, libc::SIGINT) };
@@ -222,12 +223,11 @@ impl ReplayHooks for Hooks<'_> {
 
 fn health_subscriber(
     node: &iceoryx2::node::Node<nav_ipc::Ipc>,
-) -> Result<nav_ipc::HealthSubscriber, String> {
-    nav_ipc::health(node)
-        .map_err(|e| e.to_string())?
+) -> Result<nav_ipc::HealthSubscriber, nav_ipc::IpcError> {
+    nav_ipc::health(node)?
         .subscriber_builder()
         .create()
-        .map_err(|e| format!("{NAV_HEALTH_SERVICE}: {e:?}"))
+        .map_err(nav_ipc::port_err(NAV_HEALTH_SERVICE, "subscriber"))
 }
 
 fn latest_health(sub: &nav_ipc::HealthSubscriber, last: &mut Option<NodeHealth>) {
@@ -251,11 +251,11 @@ fn reset_attached(
     timeout: Duration,
 ) -> Result<NodeHealth, String> {
     use iceoryx2::service::port_factory::PortFactory;
-    let service = nav_ipc::command(node).map_err(|e| e.to_string())?;
+    let service = nav_ipc::command(node).map_err(|e| format!("{:#}", anyhow::Error::from(e)))?;
     let client = service
         .client_builder()
         .create()
-        .map_err(|e| format!("{NAV_COMMAND_SERVICE}: {e:?}"))?;
+        .map_err(|e| format!("{NAV_COMMAND_SERVICE}: cannot create a client: {e}"))?;
     let notifier = nav_ipc::notifier(node, NAV_COMMAND_SERVICE).ok();
     let start = Instant::now();
     // A request reaches only the servers connected when it is sent: wait for the node's server
@@ -275,7 +275,7 @@ fn reset_attached(
                         command: NAV_COMMAND_RESET,
                         request_id,
                     })
-                    .map_err(|e| format!("{NAV_COMMAND_SERVICE}: {e:?}"))?,
+                    .map_err(|e| format!("{NAV_COMMAND_SERVICE}: cannot send the reset: {e}"))?,
             );
             sent_at = Instant::now();
             if let Some(n) = &notifier {
@@ -334,7 +334,7 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
         }
     };
     let node = ipc.node("sim-feeder-hil")?;
-    let health_sub = health_subscriber(&node).map_err(anyhow::Error::msg)?;
+    let health_sub = health_subscriber(&node)?;
     let mut last_health = None;
     let mut error = None;
     // wait for READY (or, attached, reset the node to ACQUIRING)

@@ -9,16 +9,16 @@
 //! Conventions are those of DESIGN §4 ([`pose`]); the wire contract is `nav-msgs`.
 #![warn(missing_docs)]
 
+pub use nav_recording as recording;
+pub use nav_recording::camera;
+
 pub mod background;
-pub mod camera;
 pub mod dataset;
 pub mod hil;
 pub mod import;
-pub mod mcap_scan;
 pub mod mesh;
 pub mod pose;
 pub mod progress;
-pub mod recording;
 pub mod render;
 pub mod replay;
 pub mod report;

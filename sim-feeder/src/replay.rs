@@ -14,15 +14,19 @@
 use std::mem::MaybeUninit;
 use std::time::{Duration, Instant};
 
+pub use nav_recording::source::{
+    FrameSource, FrameStamp, PlaneBuf, RecordingSource, SourceError, check_planes, frame_layout,
+    next_owned_frame,
+};
+
 use iceoryx2::port::BackpressureAction;
 use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
 use iceoryx2::prelude::*;
-use nav_ipc::{FrameLayout, IpcConfig, IpcError};
-use nav_msgs::{FrameHeader, NAV_FRAME_FLAG_SIMULATED, NAV_FRAMES_SERVICE, NAV_POSE_SERVICE};
+use nav_ipc::{IpcConfig, IpcError};
+use nav_msgs::{NAV_FRAME_FLAG_SIMULATED, NAV_FRAMES_SERVICE, NAV_POSE_SERVICE};
 
-use crate::camera::CameraModel;
 use crate::progress::Progress;
-use crate::recording::{FrameIter, Recording, RecordingError};
+use crate::recording::RecordingError;
 use crate::stats::{Percentiles, percentiles};
 
 /// How frames are paced.
@@ -97,9 +101,9 @@ pub enum ReplayError {
     /// Reading the recording failed.
     #[error(transparent)]
     Recording(#[from] RecordingError),
-    /// The camera's frames do not fit a payload.
-    #[error("camera {0}x{1} with depth {2}x{3} does not fit a frame payload")]
-    Geometry(u32, u32, u32, u32),
+    /// The source could not give a frame.
+    #[error(transparent)]
+    Source(#[from] SourceError),
     /// Nobody subscribed to the frames service in time.
     #[error(
         "no subscriber on `{NAV_FRAMES_SERVICE}` after {waited_s:.1} s (is nav-node running with the same iceoryx2 prefix?)"
@@ -109,22 +113,24 @@ pub enum ReplayError {
         waited_s: f64,
     },
     /// Loaning shared memory failed.
-    #[error("frame seq {seq}: cannot loan a {bytes}-byte sample: {message}")]
+    #[error("frame seq {seq}: cannot loan a {bytes}-byte sample")]
     Loan {
         /// Frame.
         seq: u64,
         /// Size asked for.
         bytes: u32,
-        /// Cause.
-        message: String,
+        /// iceoryx2's error.
+        #[source]
+        source: nav_ipc::IoxSource,
     },
     /// Sending failed (in max/lockstep pacing: a subscriber kept its buffer full past the timeout).
-    #[error("frame seq {seq}: send failed: {message}")]
+    #[error("frame seq {seq}: send failed")]
     Send {
         /// Frame.
         seq: u64,
-        /// Cause.
-        message: String,
+        /// iceoryx2's error.
+        #[source]
+        source: nav_ipc::IoxSource,
     },
     /// Lockstep: no pose for the frame in time.
     #[error(
@@ -149,149 +155,8 @@ pub enum ReplayError {
         message: String,
     },
     /// Receiving poses failed.
-    #[error("lockstep: receiving from `{NAV_POSE_SERVICE}` failed: {0}")]
-    Receive(String),
-}
-
-/// Time and sequence number of a frame a source produced.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FrameStamp {
-    /// Sequence number.
-    pub seq: u64,
-    /// Exposure time, ns.
-    pub t_ns: u64,
-}
-
-/// Something that produces frames to publish: a recording, or a renderer.
-pub trait FrameSource {
-    /// Camera of the frames.
-    fn camera(&self) -> CameraModel;
-    /// Frames it will produce (an upper bound for progress).
-    fn len(&self) -> u64;
-    /// True when it produces no frames.
-    fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-    /// Writes the next frame's RGB (W × H × 3 bytes) and depth (W_d × H_d little-endian f32)
-    /// into the destination slices, every byte; `None` after the last frame.
-    fn write_next(
-        &mut self,
-        rgb: &mut [MaybeUninit<u8>],
-        depth_le: &mut [MaybeUninit<u8>],
-    ) -> Option<Result<FrameStamp, ReplayError>>;
-}
-
-/// Copies `src` into the front of uninitialised `dst`.
-pub fn write_bytes(dst: &mut [MaybeUninit<u8>], src: &[u8]) {
-    assert!(
-        dst.len() >= src.len(),
-        "destination {} < source {}",
-        dst.len(),
-        src.len()
-    );
-    // SAFETY: dst has room for src (checked), the regions cannot overlap (dst is exclusively
-    // borrowed), and writing initialises the MaybeUninit bytes.
-    unsafe { std::ptr::copy_nonoverlapping(src.as_ptr(), dst.as_mut_ptr().cast::<u8>(), src.len()) }
-}
-
-/// Frames of a recording, in order, seq = index in the recording.
-pub struct RecordingSource<'a> {
-    camera: CameraModel,
-    frames: u64,
-    iter: FrameIter<'a>,
-}
-
-impl<'a> RecordingSource<'a> {
-    /// A source over `recording`.
-    pub fn new(recording: &'a Recording) -> Result<Self, RecordingError> {
-        Ok(Self {
-            camera: *recording.camera(),
-            frames: recording.frame_count(),
-            iter: recording.frames()?,
-        })
-    }
-}
-
-impl FrameSource for RecordingSource<'_> {
-    fn camera(&self) -> CameraModel {
-        self.camera
-    }
-
-    fn len(&self) -> u64 {
-        self.frames
-    }
-
-    fn write_next(
-        &mut self,
-        rgb: &mut [MaybeUninit<u8>],
-        depth_le: &mut [MaybeUninit<u8>],
-    ) -> Option<Result<FrameStamp, ReplayError>> {
-        Some(self.iter.next()?.map_err(ReplayError::from).map(|f| {
-            write_bytes(rgb, f.rgb);
-            write_bytes(depth_le, f.depth_le);
-            FrameStamp {
-                seq: f.index,
-                t_ns: f.t_ns,
-            }
-        }))
-    }
-}
-
-/// The payload layout and the header intrinsics `[fx, fy, cx, cy]` of frames from `cam`.
-pub fn frame_layout(cam: &CameraModel) -> Result<(FrameLayout, [f32; 4]), ReplayError> {
-    let layout = FrameLayout::new(
-        cam.rgb.width,
-        cam.rgb.height,
-        cam.depth.width,
-        cam.depth.height,
-    )
-    .ok_or(ReplayError::Geometry(
-        cam.rgb.width,
-        cam.rgb.height,
-        cam.depth.width,
-        cam.depth.height,
-    ))?;
-    let intrinsics = [
-        cam.rgb.fx as f32,
-        cam.rgb.fy as f32,
-        cam.rgb.cx as f32,
-        cam.rgb.cy as f32,
-    ];
-    Ok((layout, intrinsics))
-}
-
-/// The next frame of `source` as a node receives it, owned: the header replay would send and
-/// the payload (planes at the layout's offsets, padding zero). For offline users of frames
-/// (`nav-node bench`, tests); `None` after the last frame.
-pub fn next_owned_frame(
-    source: &mut dyn FrameSource,
-) -> Option<Result<(FrameHeader, Vec<u8>), ReplayError>> {
-    let (layout, intrinsics) = match frame_layout(&source.camera()) {
-        Ok(l) => l,
-        Err(e) => return Some(Err(e)),
-    };
-    let mut payload = vec![0u8; layout.payload_len as usize];
-    let (rgb_len, depth_off, depth_len) = (
-        layout.rgb.byte_len() as usize,
-        layout.depth.offset as usize,
-        layout.depth.byte_len() as usize,
-    );
-    let (rgb_part, rest) = payload.split_at_mut(rgb_len);
-    let depth_part = &mut rest[depth_off - rgb_len..depth_off - rgb_len + depth_len];
-    // SAFETY: `[u8]` and `[MaybeUninit<u8>]` have the same layout; the bytes are initialised
-    // and a source only ever writes initialised bytes (it writes frame data into them).
-    let (rgb_part, depth_part) = unsafe {
-        (
-            &mut *(rgb_part as *mut [u8] as *mut [MaybeUninit<u8>]),
-            &mut *(depth_part as *mut [u8] as *mut [MaybeUninit<u8>]),
-        )
-    };
-    let stamp = match source.write_next(rgb_part, depth_part)? {
-        Ok(s) => s,
-        Err(e) => return Some(Err(e)),
-    };
-    let header = layout.header(stamp.seq, stamp.t_ns, intrinsics, NAV_FRAME_FLAG_SIMULATED);
-    Some(Ok((header, payload)))
+    #[error("lockstep: receiving from `{NAV_POSE_SERVICE}` failed")]
+    Receive(#[source] nav_ipc::IoxSource),
 }
 
 /// What a lockstep replay tells its caller and asks of it while it runs (the HIL harness
@@ -346,14 +211,14 @@ pub fn replay_with(
     };
     let publisher = builder
         .create()
-        .map_err(|e| nav_ipc::port_err(NAV_FRAMES_SERVICE, "publisher")(&e))?;
+        .map_err(nav_ipc::port_err(NAV_FRAMES_SERVICE, "publisher"))?;
     let notifier = nav_ipc::notifier(&node, NAV_FRAMES_SERVICE)?;
     let lockstep = match opts.pace {
         Pace::Lockstep => {
             let sub = nav_ipc::pose(&node)?
                 .subscriber_builder()
                 .create()
-                .map_err(|e| nav_ipc::port_err(NAV_POSE_SERVICE, "subscriber")(&e))?;
+                .map_err(nav_ipc::port_err(NAV_POSE_SERVICE, "subscriber"))?;
             // history of an earlier run is not an answer to this one
             while let Ok(Some(_)) = sub.receive() {}
             Some((sub, nav_ipc::listener(&node, NAV_POSE_SERVICE)?))
@@ -400,21 +265,30 @@ pub fn replay_with(
             .map_err(|e| ReplayError::Loan {
                 seq: sent,
                 bytes: layout.payload_len,
-                message: format!("{e:?}"),
+                source: e.into(),
             })?;
         let payload = sample.payload_mut();
         let (rgb_part, rest) = payload.split_at_mut(rgb_len);
         let (pad, rest) = rest.split_at_mut(depth_off - rgb_len);
         let (depth_part, tail) = rest.split_at_mut(depth_len);
-        let Some(stamp) = source.write_next(rgb_part, depth_part) else {
+        let (mut rgb, mut depth) = (PlaneBuf::new(rgb_part), PlaneBuf::new(depth_part));
+        let Some(stamp) = source.write_next(&mut rgb, &mut depth) else {
             break;
         };
         let stamp = stamp?;
+        // `finish` initialises what the source left; a short write is an error all the same
+        check_planes(
+            stamp.seq,
+            (rgb.finish(), rgb_len),
+            (depth.finish(), depth_len),
+        )?;
         pad.fill(MaybeUninit::new(0));
         tail.fill(MaybeUninit::new(0));
         *sample.user_header_mut() =
             layout.header(stamp.seq, stamp.t_ns, intrinsics, NAV_FRAME_FLAG_SIMULATED);
-        // SAFETY: every byte of the payload was written above (planes by the source, padding here).
+        // SAFETY: every byte of the payload is initialised: the planes by `PlaneBuf::finish`
+        // (which zeroes whatever the source did not write), the padding just above.
+        #[allow(unsafe_code)]
         let sample = unsafe { sample.assume_init() };
 
         if opts.pace == Pace::Realtime {
@@ -423,7 +297,7 @@ pub fn replay_with(
             sleep_until(due);
             let delivered = sample.send().map_err(|e| ReplayError::Send {
                 seq: stamp.seq,
-                message: format!("{e:?}"),
+                source: e.into(),
             })?;
             jitter.push(Instant::now().saturating_duration_since(due).as_secs_f64() * 1e6);
             if delivered == 0 {
@@ -432,7 +306,7 @@ pub fn replay_with(
         } else {
             sample.send().map_err(|e| ReplayError::Send {
                 seq: stamp.seq,
-                message: format!("{e:?}"),
+                source: e.into(),
             })?;
         }
         let sent_at = Instant::now();
@@ -514,10 +388,7 @@ fn wait_for_pose(
     let deadline = Instant::now() + timeout;
     let mut last: Option<(u64, u64)> = None;
     loop {
-        while let Some(s) = sub
-            .receive()
-            .map_err(|e| ReplayError::Receive(format!("{e:?}")))?
-        {
+        while let Some(s) = sub.receive().map_err(|e| ReplayError::Receive(e.into()))? {
             let p = s.payload();
             last = Some((p.seq, p.t_ns));
             if p.seq == stamp.seq && p.t_ns == stamp.t_ns {

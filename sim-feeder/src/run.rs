@@ -4,7 +4,6 @@
 //! Frames are independent (noise is seeded per frame), so several worker threads render them
 //! and the writer takes them back in order: the bytes do not depend on the thread count.
 
-use std::mem::MaybeUninit;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, sync_channel};
@@ -18,7 +17,7 @@ use crate::mesh::{Mesh, MeshError};
 use crate::progress::Progress;
 use crate::recording::{RecordingError, RecordingInfo, RecordingWriter};
 use crate::render::{DepthModel, Renderer, Scene, SensorModel};
-use crate::replay::{FrameSource, FrameStamp, ReplayError, write_bytes};
+use crate::replay::{FrameSource, FrameStamp, PlaneBuf, SourceError};
 use crate::scenario::{self, DEFAULT_RATE_HZ, ScenarioKind, lighting_for};
 use crate::target;
 use crate::trajectory::{Trajectory, TrajectoryError};
@@ -366,26 +365,27 @@ impl FrameSource for RenderSource<'_> {
 
     fn write_next(
         &mut self,
-        rgb: &mut [MaybeUninit<u8>],
-        depth_le: &mut [MaybeUninit<u8>],
-    ) -> Option<Result<FrameStamp, ReplayError>> {
+        rgb: &mut PlaneBuf<'_>,
+        depth_le: &mut PlaneBuf<'_>,
+    ) -> Option<Result<FrameStamp, SourceError>> {
         let i = self.next;
         let s = self.run.trajectory.samples.get(i)?;
         self.next += 1;
-        rgb.fill(MaybeUninit::new(0));
-        // SAFETY: every byte was initialised just above.
-        let rgb = unsafe { &mut *(rgb as *mut [MaybeUninit<u8>] as *mut [u8]) };
         self.renderer.render(
             &self.run.scene,
             &s.pose,
             s.t_s,
             i as u64,
-            rgb,
+            rgb.init_mut(),
             &mut self.scratch_depth,
         );
         // the depth plane is 4-byte aligned in shared memory, but stay correct if it is not
-        for (dst, d) in depth_le.chunks_exact_mut(4).zip(&self.scratch_depth) {
-            write_bytes(dst, &d.to_le_bytes());
+        for (dst, d) in depth_le
+            .init_mut()
+            .chunks_exact_mut(4)
+            .zip(&self.scratch_depth)
+        {
+            dst.copy_from_slice(&d.to_le_bytes());
         }
         Some(Ok(FrameStamp {
             seq: i as u64,

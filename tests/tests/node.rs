@@ -145,10 +145,7 @@ fn replay(rec: &Path, prefix: &str) -> serde_json::Value {
 }
 
 fn stream(poses: &[PoseEstimate]) -> Vec<PoseEstimate> {
-    poses
-        .iter()
-        .map(nav_node::pipeline::deterministic_part)
-        .collect()
+    poses.iter().map(nav_pipeline::deterministic_part).collect()
 }
 
 #[test]
@@ -287,6 +284,7 @@ fn the_python_consumer_receives_poses() {
 }
 
 #[test]
+#[allow(unsafe_code)] // kill(2)
 fn commands_reset_and_status_and_a_clean_shutdown_on_sigterm() {
     let dir = tempfile::tempdir().unwrap();
     let prefix = Prefix::new("command");

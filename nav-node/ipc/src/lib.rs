@@ -18,45 +18,55 @@ use nav_msgs::*;
 /// iceoryx2 service type used by the node and its peers (inter-process).
 pub type Ipc = ipc::Service;
 
-/// Why a service could not be opened.
+/// An iceoryx2 error, kept as the source of ours.
+pub type IoxSource = Box<dyn std::error::Error + Send + Sync>;
+
+/// Why a service could not be opened. iceoryx2's own error is each variant's source.
 #[derive(Debug, thiserror::Error)]
 pub enum IpcError {
     /// The prefix is not a valid file name.
     #[error("iceoryx2 prefix {0:?} is not a valid file name (letters, digits, `_`, `-`, `.`)")]
     Prefix(String),
+    /// The iceoryx2 configuration file is not a valid path.
+    #[error("iceoryx2 config {0}: not a valid path")]
+    ConfigPath(std::path::PathBuf),
     /// The iceoryx2 configuration file could not be used.
-    #[error("iceoryx2 config {path}: {message}")]
+    #[error("iceoryx2 config {path}: cannot use it")]
     ConfigFile {
         /// File.
         path: std::path::PathBuf,
-        /// Cause.
-        message: String,
+        /// iceoryx2's error.
+        #[source]
+        source: IoxSource,
     },
     /// The iceoryx2 node could not be created.
-    #[error("iceoryx2 node `{name}`: {message}")]
+    #[error("iceoryx2 node `{name}`: cannot create it")]
     Node {
         /// Node name.
         name: String,
-        /// Cause.
-        message: String,
+        /// iceoryx2's error.
+        #[source]
+        source: IoxSource,
     },
     /// A service could not be opened or created, e.g. because it exists with other settings.
-    #[error("service `{service}`: {message}")]
+    #[error("service `{service}`: cannot open or create it")]
     Service {
         /// Service name.
         service: &'static str,
-        /// Cause.
-        message: String,
+        /// iceoryx2's error.
+        #[source]
+        source: IoxSource,
     },
     /// A port (publisher, subscriber, notifier, listener, client, server) could not be created.
-    #[error("service `{service}`: cannot create {port}: {message}")]
+    #[error("service `{service}`: cannot create {port}")]
     Port {
         /// Service name.
         service: &'static str,
         /// Kind of port.
         port: &'static str,
-        /// Cause.
-        message: String,
+        /// iceoryx2's error.
+        #[source]
+        source: IoxSource,
     },
 }
 
@@ -95,13 +105,11 @@ impl IpcConfig {
             None => Config::default(),
             Some(path) => {
                 let text = path.to_string_lossy();
-                let file = FilePath::new(text.as_bytes()).map_err(|_| IpcError::ConfigFile {
-                    path: path.clone(),
-                    message: "not a valid path".into(),
-                })?;
+                let file = FilePath::new(text.as_bytes())
+                    .map_err(|_| IpcError::ConfigPath(path.clone()))?;
                 Config::from_file(&file).map_err(|e| IpcError::ConfigFile {
                     path: path.clone(),
-                    message: format!("{e:?}"),
+                    source: e.into(),
                 })?
             }
         };
@@ -109,30 +117,29 @@ impl IpcConfig {
             config.global.prefix =
                 FileName::new(prefix.as_bytes()).map_err(|_| IpcError::Prefix(prefix.clone()))?;
         }
-        let node_err = |message: String| IpcError::Node {
+        let node_err = |source: IoxSource| IpcError::Node {
             name: name.to_owned(),
-            message,
+            source,
         };
-        let node_name: NodeName = name.try_into().map_err(|e| node_err(format!("{e:?}")))?;
+        let node_name: NodeName = name.try_into().map_err(|e| node_err(Box::new(e)))?;
         NodeBuilder::new()
             .name(&node_name)
             .config(&config)
             .create::<Ipc>()
-            .map_err(|e| node_err(format!("{e:?}")))
+            .map_err(|e| node_err(Box::new(e)))
     }
 }
 
 fn service_name(service: &'static str) -> Result<ServiceName, IpcError> {
-    service.try_into().map_err(|e| IpcError::Service {
-        service,
-        message: format!("invalid name: {e:?}"),
-    })
+    service.try_into().map_err(service_err(service))
 }
 
-fn service_err(service: &'static str) -> impl Fn(&dyn std::fmt::Debug) -> IpcError {
+fn service_err<E: std::error::Error + Send + Sync + 'static>(
+    service: &'static str,
+) -> impl Fn(E) -> IpcError {
     move |e| IpcError::Service {
         service,
-        message: format!("{e:?}"),
+        source: Box::new(e),
     }
 }
 
@@ -165,7 +172,7 @@ pub fn frames(node: &Node<Ipc>) -> Result<FramesService, IpcError> {
         .max_publishers(NAV_FRAMES_MAX_PUBLISHERS)
         .max_subscribers(NAV_MAX_SUBSCRIBERS)
         .open_or_create()
-        .map_err(|e| err(&e))
+        .map_err(err)
 }
 
 /// Opens (or creates) [`NAV_POSE_SERVICE`].
@@ -179,7 +186,7 @@ pub fn pose(node: &Node<Ipc>) -> Result<PoseService, IpcError> {
         .max_publishers(1)
         .max_subscribers(NAV_MAX_SUBSCRIBERS)
         .open_or_create()
-        .map_err(|e| err(&e))
+        .map_err(err)
 }
 
 /// Opens (or creates) [`NAV_HEALTH_SERVICE`].
@@ -193,7 +200,7 @@ pub fn health(node: &Node<Ipc>) -> Result<HealthService, IpcError> {
         .max_publishers(1)
         .max_subscribers(NAV_MAX_SUBSCRIBERS)
         .open_or_create()
-        .map_err(|e| err(&e))
+        .map_err(err)
 }
 
 /// Opens (or creates) [`NAV_COMMAND_SERVICE`].
@@ -204,7 +211,7 @@ pub fn command(node: &Node<Ipc>) -> Result<CommandService, IpcError> {
         .max_servers(1)
         .max_clients(NAV_MAX_SUBSCRIBERS)
         .open_or_create()
-        .map_err(|e| err(&e))
+        .map_err(err)
 }
 
 /// Opens (or creates) the event service that accompanies the publish-subscribe service
@@ -216,7 +223,7 @@ pub fn event(node: &Node<Ipc>, service: &'static str) -> Result<event::PortFacto
         .max_notifiers(NAV_MAX_SUBSCRIBERS)
         .max_listeners(NAV_MAX_SUBSCRIBERS)
         .open_or_create()
-        .map_err(|e| err(&e))
+        .map_err(err)
 }
 
 /// A notifier on the event service of `service`.
@@ -224,11 +231,7 @@ pub fn notifier(node: &Node<Ipc>, service: &'static str) -> Result<Notifier<Ipc>
     event(node, service)?
         .notifier_builder()
         .create()
-        .map_err(|e| IpcError::Port {
-            service,
-            port: "notifier",
-            message: format!("{e:?}"),
-        })
+        .map_err(port_err(service, "notifier"))
 }
 
 /// A listener on the event service of `service`.
@@ -236,22 +239,18 @@ pub fn listener(node: &Node<Ipc>, service: &'static str) -> Result<Listener<Ipc>
     event(node, service)?
         .listener_builder()
         .create()
-        .map_err(|e| IpcError::Port {
-            service,
-            port: "listener",
-            message: format!("{e:?}"),
-        })
+        .map_err(port_err(service, "listener"))
 }
 
-/// Maps a port creation error of `service`.
-pub fn port_err(
+/// Maps a port creation error of `service`, keeping it as the source.
+pub fn port_err<E: std::error::Error + Send + Sync + 'static>(
     service: &'static str,
     port: &'static str,
-) -> impl Fn(&dyn std::fmt::Debug) -> IpcError {
+) -> impl Fn(E) -> IpcError {
     move |e| IpcError::Port {
         service,
         port,
-        message: format!("{e:?}"),
+        source: Box::new(e),
     }
 }
 

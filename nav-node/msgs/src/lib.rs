@@ -357,8 +357,11 @@ mod tests {
     use super::*;
 
     #[test]
+    #[allow(unsafe_code)] // `type_name` is an unsafe trait fn of iceoryx2
     fn type_names_match_the_published_constants() {
         // Other languages connect by these names; a rename here would break every consumer.
+        // SAFETY: `type_name` only returns a static string; the trait is unsafe to implement
+        // (a wrong name breaks the layout check), not to call.
         unsafe {
             assert_eq!(FrameHeader::type_name(), NAV_FRAME_HEADER_TYPE_NAME);
             assert_eq!(PoseEstimate::type_name(), NAV_POSE_TYPE_NAME);

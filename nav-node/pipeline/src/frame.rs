@@ -1,0 +1,365 @@
+//! Frame checks: the header against the expected geometry and the wire contract ([`check_header`]);
+//! the pixels are checked while they are converted ([`crate::preprocess`]).
+//!
+//! A fault names what was wrong and the values; it is a small `Copy` value, formatted only when
+//! logged, so rejecting a frame allocates nothing.
+
+use nav_msgs::*;
+
+/// Which image plane.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Plane {
+    /// RGB.
+    Rgb,
+    /// Depth.
+    Depth,
+}
+
+impl std::fmt::Display for Plane {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Plane::Rgb => "rgb",
+            Plane::Depth => "depth",
+        })
+    }
+}
+
+/// Why a frame was rejected before inference.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FrameFault {
+    /// `layout_version` is not ours.
+    LayoutVersion {
+        /// Value in the header.
+        got: u32,
+    },
+    /// Plane size or format differs from the expected geometry.
+    Geometry {
+        /// Plane.
+        plane: Plane,
+        /// (width, height, format) in the header.
+        got: (u32, u32, u32),
+        /// Expected.
+        expected: (u32, u32, u32),
+    },
+    /// The planes do not fit the payload, overlap, or are misaligned.
+    Payload {
+        /// Plane (or the payload as a whole when `None`).
+        plane: Option<Plane>,
+        /// Bytes needed.
+        needed: u64,
+        /// Bytes available (payload length, or the offset for alignment faults).
+        got: u64,
+    },
+    /// The same seq as the frame before.
+    SeqRepeat {
+        /// Seq.
+        seq: u64,
+    },
+    /// A seq lower than the frame before (sensor restart): the node resets.
+    SeqRegression {
+        /// Seq.
+        seq: u64,
+        /// Previous seq.
+        previous: u64,
+    },
+    /// Exposure time not after the frame before.
+    TimeRegression {
+        /// Time.
+        t_ns: u64,
+        /// Previous time.
+        previous: u64,
+    },
+    /// A depth value is NaN, infinite, negative or implausibly large.
+    DepthNotFinite {
+        /// Pixel index.
+        index: u32,
+        /// Value.
+        value: f32,
+    },
+    /// Too few depth pixels carry a measurement.
+    DepthEmpty {
+        /// Pixels with depth.
+        valid: u32,
+        /// Pixels needed.
+        needed: u32,
+    },
+    /// The RGB image is blank.
+    ImageBlank {
+        /// Smallest value.
+        min: u8,
+        /// Largest value.
+        max: u8,
+    },
+}
+
+impl FrameFault {
+    /// The `NAV_REJECT_*` code of this fault.
+    pub fn reason(&self) -> u32 {
+        match self {
+            FrameFault::LayoutVersion { .. } => NAV_REJECT_LAYOUT_VERSION,
+            FrameFault::Geometry { .. } => NAV_REJECT_GEOMETRY,
+            FrameFault::Payload { .. } => NAV_REJECT_PAYLOAD_SIZE,
+            FrameFault::SeqRepeat { .. } => NAV_REJECT_SEQ_REPEAT,
+            FrameFault::SeqRegression { .. } => NAV_REJECT_SEQ_REGRESSION,
+            FrameFault::TimeRegression { .. } => NAV_REJECT_TIME_REGRESSION,
+            FrameFault::DepthNotFinite { .. } => NAV_REJECT_DEPTH_NOT_FINITE,
+            FrameFault::DepthEmpty { .. } => NAV_REJECT_DEPTH_EMPTY,
+            FrameFault::ImageBlank { .. } => NAV_REJECT_IMAGE_BLANK,
+        }
+    }
+}
+
+impl std::fmt::Display for FrameFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            FrameFault::LayoutVersion { got } => write!(
+                f,
+                "layout_version {got}, this node reads {NAV_LAYOUT_VERSION}"
+            ),
+            FrameFault::Geometry {
+                plane,
+                got,
+                expected,
+            } => write!(
+                f,
+                "{plane} plane {}x{} format {}, the model needs {}x{} format {}",
+                got.0, got.1, got.2, expected.0, expected.1, expected.2
+            ),
+            FrameFault::Payload {
+                plane: Some(p),
+                needed,
+                got,
+            } => {
+                write!(
+                    f,
+                    "{p} plane needs bytes up to {needed} (aligned), payload/offset gives {got}"
+                )
+            }
+            FrameFault::Payload {
+                plane: None,
+                needed,
+                got,
+            } => {
+                write!(
+                    f,
+                    "header payload_len {needed} but the sample carries {got} bytes"
+                )
+            }
+            FrameFault::SeqRepeat { seq } => write!(f, "seq {seq} repeats the previous frame's"),
+            FrameFault::SeqRegression { seq, previous } => {
+                write!(f, "seq {seq} after {previous}: sequence regression")
+            }
+            FrameFault::TimeRegression { t_ns, previous } => {
+                write!(f, "t_ns {t_ns} is not after the previous {previous}")
+            }
+            FrameFault::DepthNotFinite { index, value } => {
+                write!(f, "depth pixel {index} is {value}")
+            }
+            FrameFault::DepthEmpty { valid, needed } => write!(
+                f,
+                "only {valid} depth pixels valid, at least {needed} needed"
+            ),
+            FrameFault::ImageBlank { min, max } => {
+                write!(f, "rgb image is blank (all values in {min}..={max})")
+            }
+        }
+    }
+}
+
+/// Geometry the node expects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Geometry {
+    /// RGB width.
+    pub rgb_width: u32,
+    /// RGB height.
+    pub rgb_height: u32,
+    /// Depth width.
+    pub depth_width: u32,
+    /// Depth height.
+    pub depth_height: u32,
+}
+
+fn plane_end(p: &ImagePlane, bpp: u64) -> u64 {
+    if p.height == 0 {
+        return p.offset as u64;
+    }
+    p.offset as u64 + p.stride as u64 * (p.height as u64 - 1) + p.width as u64 * bpp
+}
+
+/// Checks a header and its payload length against `geo` and the wire contract.
+#[inline(never)]
+pub fn check_header(h: &FrameHeader, payload_len: usize, geo: &Geometry) -> Result<(), FrameFault> {
+    if h.layout_version != NAV_LAYOUT_VERSION {
+        return Err(FrameFault::LayoutVersion {
+            got: h.layout_version,
+        });
+    }
+    let planes = [
+        (
+            Plane::Rgb,
+            &h.rgb,
+            (geo.rgb_width, geo.rgb_height, NAV_PIXEL_FORMAT_RGB8),
+            3u64,
+        ),
+        (
+            Plane::Depth,
+            &h.depth,
+            (
+                geo.depth_width,
+                geo.depth_height,
+                NAV_PIXEL_FORMAT_DEPTH_F32,
+            ),
+            4u64,
+        ),
+    ];
+    for (plane, p, expected, _) in planes {
+        let got = (p.width, p.height, p.format);
+        if got != expected {
+            return Err(FrameFault::Geometry {
+                plane,
+                got,
+                expected,
+            });
+        }
+    }
+    if h.payload_len as usize != payload_len {
+        return Err(FrameFault::Payload {
+            plane: None,
+            needed: h.payload_len as u64,
+            got: payload_len as u64,
+        });
+    }
+    for (plane, p, _, bpp) in planes {
+        let row = p.width as u64 * bpp;
+        if (p.stride as u64) < row {
+            return Err(FrameFault::Payload {
+                plane: Some(plane),
+                needed: row,
+                got: p.stride as u64,
+            });
+        }
+        let end = plane_end(p, bpp);
+        if end > payload_len as u64 {
+            return Err(FrameFault::Payload {
+                plane: Some(plane),
+                needed: end,
+                got: payload_len as u64,
+            });
+        }
+    }
+    // f32 reads need 4-byte alignment of the depth plane and its rows
+    if !h.depth.offset.is_multiple_of(4) || !h.depth.stride.is_multiple_of(4) {
+        return Err(FrameFault::Payload {
+            plane: Some(Plane::Depth),
+            needed: (h.depth.offset as u64).div_ceil(4) * 4,
+            got: h.depth.offset as u64,
+        });
+    }
+    let (a0, a1) = (h.rgb.offset as u64, plane_end(&h.rgb, 3));
+    let (b0, b1) = (h.depth.offset as u64, plane_end(&h.depth, 4));
+    if a0 < b1 && b0 < a1 {
+        return Err(FrameFault::Payload {
+            plane: Some(Plane::Depth),
+            needed: a1,
+            got: b0,
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::manifest::{DepthNorm, RgbNorm};
+    use crate::preprocess::{ContentLimits, RgbCoeffs, preprocess_depth, preprocess_rgb};
+    use proptest::prelude::*;
+
+    const GEO: Geometry = Geometry {
+        rgb_width: 405,
+        rgb_height: 281,
+        depth_width: 203,
+        depth_height: 141,
+    };
+
+    fn good() -> (FrameHeader, usize) {
+        let l = nav_ipc::FrameLayout::new(405, 281, 203, 141).unwrap();
+        (
+            l.header(3, 1000, [1278.0, 1278.0, 202.0, 140.0], 0),
+            l.payload_len as usize,
+        )
+    }
+
+    #[test]
+    fn the_contract_layout_passes_and_each_fault_is_named() {
+        let (h, n) = good();
+        assert_eq!(check_header(&h, n, &GEO), Ok(()));
+        let mut v = h;
+        v.layout_version = 9;
+        assert_eq!(
+            check_header(&v, n, &GEO).unwrap_err().reason(),
+            NAV_REJECT_LAYOUT_VERSION
+        );
+        let mut g = h;
+        g.rgb.width = 320;
+        let e = check_header(&g, n, &GEO).unwrap_err();
+        assert_eq!(e.reason(), NAV_REJECT_GEOMETRY);
+        assert_eq!(
+            e.to_string(),
+            "rgb plane 320x281 format 1, the model needs 405x281 format 1"
+        );
+        assert_eq!(
+            check_header(&h, n - 8, &GEO).unwrap_err().reason(),
+            NAV_REJECT_PAYLOAD_SIZE
+        );
+        let mut o = h;
+        o.depth.offset = 4;
+        assert_eq!(
+            check_header(&o, n, &GEO).unwrap_err().reason(),
+            NAV_REJECT_PAYLOAD_SIZE
+        );
+        let mut a = h;
+        a.depth.offset += 2;
+        assert_eq!(
+            check_header(&a, n, &GEO).unwrap_err().reason(),
+            NAV_REJECT_PAYLOAD_SIZE
+        );
+    }
+
+    proptest! {
+        #[test]
+        fn random_headers_and_payloads_never_panic_and_passing_headers_fit_the_payload(
+            words in proptest::collection::vec(any::<u32>(), 24),
+            len in 0usize..1_000_000,
+        ) {
+            let (mut h, _) = good();
+            // scramble the plane descriptions and lengths, keep sizes plausible half the time
+            h.rgb.offset = words[0] % 1_000_000;
+            h.rgb.stride = if words[1] % 2 == 0 { 1215 } else { words[2] };
+            h.depth.offset = words[3] % 1_000_000;
+            h.depth.stride = if words[4] % 2 == 0 { 812 } else { words[5] };
+            h.payload_len = if words[6] % 2 == 0 { len as u32 } else { words[7] };
+            if words[8] % 4 == 0 { h.rgb.height = words[9]; }
+            if words[10] % 4 == 0 { h.layout_version = words[11]; }
+            if check_header(&h, len, &GEO).is_ok() {
+                prop_assert!(plane_end(&h.rgb, 3) <= len as u64 && plane_end(&h.depth, 4) <= len as u64);
+                // random bytes: any u8 image, and depth words that are NaN, inf, negative or huge
+                let mut x = u64::from(words[12]) | 1;
+                let payload: Vec<u8> = (0..len)
+                    .map(|_| {
+                        x ^= x << 13;
+                        x ^= x >> 7;
+                        x ^= x << 17;
+                        (x >> 56) as u8
+                    })
+                    .collect();
+                let k = RgbCoeffs::new(&RgbNorm { image: None, downsample: 1, scale: 1.0, mean: [0.0; 3], std: [1.0; 3] });
+                let lim = ContentLimits { min_valid_depth: 0, blank_spread_dn: 0, max_depth_m: 100.0 };
+                let mut out = vec![0f32; 405 * 281 * 3];
+                let _ = preprocess_rgb(&payload, &h.rgb, &k, &lim, &mut out);
+                let mut d = vec![0f32; 203 * 141];
+                let n = DepthNorm { image: None, downsample: 1, scale: 1.0, invalid_value: 0.0 };
+                let _ = preprocess_depth(&payload, &h.depth, &n, &lim, &mut d);
+            }
+        }
+    }
+}

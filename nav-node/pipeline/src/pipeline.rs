@@ -1,0 +1,395 @@
+//! The frame → pose pipeline: a pure library (no IPC, no files after start-up, no clock in the
+//! estimation; the monotonic clock only measures the latency fields).
+//!
+//! Per frame: header check → sequence check → preprocessing into the backbones' input tensors
+//! (pixel checks on the way) → RGB ∥ depth backbones → features → LSTM step from a snapshot of
+//! (h, c) → SO(3) gate and motion gate → accept (state advances) | roll back and recompute from
+//! a fresh state (state stays rolled back) | reject and coast → mode update → pose.
+
+use std::time::Instant;
+
+use nav_msgs::*;
+
+use crate::backbones::Backbones;
+use crate::config::PipelineConfig;
+#[cfg(feature = "fault-injection")]
+use crate::fault::InjectedFault;
+use crate::frame::{self, FrameFault, Geometry};
+use crate::gate::{Accepted, GateResult, GateVerdict, gate};
+use crate::inference::{ModelError, Models, Stage};
+use crate::manifest::Manifest;
+use crate::mode::{Mode, PoseFlags};
+use crate::preprocess::{self, ContentLimits, RgbCoeffs};
+use crate::recurrent::LstmState;
+use crate::so3;
+use crate::tracker::{Outcome, Sequence, Tracker};
+
+/// Why the pipeline could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The configured camera differs from the model's inputs.
+    #[error("camera {what} {got:?} differs from the model's input {expected:?} ({manifest})")]
+    Geometry {
+        /// Manifest file.
+        manifest: String,
+        /// `rgb` or `depth`.
+        what: &'static str,
+        /// (height, width) of the config.
+        got: (usize, usize),
+        /// (height, width) of the model.
+        expected: (usize, usize),
+    },
+    /// A model failed to load or run.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The second backbone thread could not start.
+    #[error("backbone thread: cannot start it")]
+    Thread(#[source] std::io::Error),
+}
+
+/// Result of one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameResult {
+    /// The pose message (publish time still zero).
+    pub pose: PoseEstimate,
+    /// A frame fault, when the frame was refused before inference.
+    pub fault: Option<FrameFault>,
+    /// Gate residuals and motion values of a rejected estimate.
+    pub gate_reject: Option<GateVerdict>,
+}
+
+/// The pipeline, built once at start-up.
+pub struct Pipeline {
+    geometry: Geometry,
+    limits: ContentLimits,
+    rgb_coeffs: RgbCoeffs,
+    manifest: Manifest,
+    cfg: PipelineConfig,
+    backbones: Backbones,
+    recurrent: Stage,
+    features: Vec<f32>,
+    state: LstmState,
+    zero: LstmState,
+    next: LstmState,
+    pose12: [f32; 12],
+    tracker: Tracker,
+    #[cfg(feature = "fault-injection")]
+    fault: Option<InjectedFault>,
+}
+
+impl std::fmt::Debug for Pipeline {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pipeline")
+            .field("mode", &self.tracker.mode())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Pipeline {
+    /// Builds the pipeline: checks geometry against the manifest, loads and warms up the models.
+    pub fn new(cfg: &PipelineConfig, manifest: &Manifest) -> Result<Self, PipelineError> {
+        let geo = Geometry {
+            rgb_width: cfg.camera.rgb_width,
+            rgb_height: cfg.camera.rgb_height,
+            depth_width: cfg.camera.depth_width,
+            depth_height: cfg.camera.depth_height,
+        };
+        for (what, got, expected) in [
+            (
+                "rgb",
+                (geo.rgb_height as usize, geo.rgb_width as usize),
+                manifest.rgb_hw(),
+            ),
+            (
+                "depth",
+                (geo.depth_height as usize, geo.depth_width as usize),
+                manifest.depth_hw(),
+            ),
+        ] {
+            if got != expected {
+                return Err(PipelineError::Geometry {
+                    manifest: manifest.path.display().to_string(),
+                    what,
+                    got,
+                    expected,
+                });
+            }
+        }
+        let models = Models::load(manifest)?;
+        let state_len = manifest.state_len();
+        let depth_pixels = geo.depth_width as f64 * geo.depth_height as f64;
+        let mut p = Self {
+            geometry: geo,
+            limits: ContentLimits {
+                min_valid_depth: (cfg.validation.min_valid_depth_fraction * depth_pixels).ceil()
+                    as u32,
+                blank_spread_dn: cfg.validation.blank_image_max_spread_dn,
+                max_depth_m: cfg.validation.max_depth_m,
+            },
+            rgb_coeffs: RgbCoeffs::new(&manifest.normalisation.rgb),
+            manifest: manifest.clone(),
+            cfg: cfg.clone(),
+            backbones: Backbones::new(
+                models.rgb,
+                models.depth,
+                cfg.threads.backbones == 2,
+                &cfg.threads.pin_cores,
+            )
+            .map_err(PipelineError::Thread)?,
+            recurrent: models.recurrent,
+            features: vec![0.0; manifest.features()],
+            state: LstmState::zeros(state_len),
+            zero: LstmState::zeros(state_len),
+            next: LstmState::zeros(state_len),
+            pose12: [0.0; 12],
+            tracker: Tracker::new(cfg.tracker, cfg.gate),
+            #[cfg(feature = "fault-injection")]
+            fault: None,
+        };
+        p.warm_up()?;
+        Ok(p)
+    }
+
+    /// Runs every stage a few times on zeros (first runs of tract allocate and page in).
+    fn warm_up(&mut self) -> Result<(), ModelError> {
+        for _ in 0..3 {
+            self.backbones.run(&mut self.features)?;
+            self.step(false)?;
+        }
+        self.state.reset();
+        Ok(())
+    }
+
+    /// The manifest in use.
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    /// Current mode.
+    pub fn mode(&self) -> Mode {
+        self.tracker.mode()
+    }
+
+    /// The LSTM state (for tests and telemetry).
+    pub fn state(&self) -> &LstmState {
+        &self.state
+    }
+
+    /// Reset command: zero state, ACQUIRING.
+    pub fn reset(&mut self) {
+        self.state.reset();
+        self.tracker.reset();
+    }
+
+    /// Arms a fault to inject (tests, HIL fault campaigns).
+    #[cfg(feature = "fault-injection")]
+    pub fn inject(&mut self, fault: Option<InjectedFault>) {
+        self.fault = fault;
+    }
+
+    /// One LSTM step from `self.state` (or from zero) into `self.next` and `self.pose12`.
+    #[inline(never)]
+    fn step(&mut self, from_zero: bool) -> Result<(), ModelError> {
+        let src = if from_zero { &self.zero } else { &self.state };
+        self.recurrent.input_mut(0).copy_from_slice(&self.features);
+        self.recurrent.input_mut(1).copy_from_slice(&src.h);
+        self.recurrent.input_mut(2).copy_from_slice(&src.c);
+        let mut pose = [0f32; 12];
+        self.recurrent
+            .run(&mut [&mut pose, &mut self.next.h, &mut self.next.c])?;
+        self.pose12 = pose;
+        Ok(())
+    }
+
+    /// Applies the armed fault, if any, to the raw estimate of frame `seq`.
+    #[cfg(feature = "fault-injection")]
+    fn corrupt(&mut self, seq: u64, recompute: bool) {
+        if let Some(f) = self.fault {
+            f.apply(seq, recompute, &mut self.pose12);
+        }
+    }
+
+    #[cfg(not(feature = "fault-injection"))]
+    fn corrupt(&mut self, _seq: u64, _recompute: bool) {}
+
+    /// Gates the raw estimate in `self.pose12`.
+    fn gate(&self, t_ns: u64) -> GateResult {
+        gate(&self.pose12, &self.cfg.gate, &self.tracker, t_ns)
+    }
+
+    /// The header, sequence and time checks; a sequence regression or a gap resets the state.
+    #[inline(never)]
+    fn validate(&mut self, header: &FrameHeader, payload_len: usize) -> Option<FrameFault> {
+        if let Err(f) = frame::check_header(header, payload_len, &self.geometry) {
+            return Some(f);
+        }
+        match self.tracker.check_sequence(header.seq, header.t_ns) {
+            Sequence::Ok => None,
+            Sequence::GapReset { .. } => {
+                self.state.reset();
+                None
+            }
+            Sequence::Reject(f) => {
+                if matches!(f, FrameFault::SeqRegression { .. }) {
+                    self.state.reset();
+                }
+                Some(f)
+            }
+        }
+    }
+
+    /// The planes into the backbones' inputs, with the pixel checks.
+    fn preprocess(&mut self, header: &FrameHeader, payload: &[u8]) -> Result<(), FrameFault> {
+        preprocess::preprocess_rgb(
+            payload,
+            &header.rgb,
+            &self.rgb_coeffs,
+            &self.limits,
+            self.backbones.rgb_input(),
+        )?;
+        let (norm, limits) = (&self.manifest.normalisation.depth, &self.limits);
+        self.backbones.with_depth_input(|out| {
+            preprocess::preprocess_depth(payload, &header.depth, norm, limits, out)
+        })
+    }
+
+    /// After a gate rejection: this frame again from a fresh state (the state stays rolled
+    /// back), up to the configured number of times; the accepted estimate, if one passes.
+    fn recompute(
+        &mut self,
+        seq: u64,
+        t_ns: u64,
+        pose: &mut PoseEstimate,
+    ) -> Result<Option<Accepted>, ModelError> {
+        for _ in 0..self.cfg.tracker.max_recomputes {
+            pose.recompute_count += 1;
+            self.step(true)?;
+            self.corrupt(seq, true);
+            if let Ok(a) = self.gate(t_ns).verdict {
+                return Ok(Some(a));
+            }
+        }
+        Ok(None)
+    }
+
+    /// The gate's verdict on the first estimate, and on the recompute after a rejection, as
+    /// the tracker's outcome; the state advances only with an accepted first estimate.
+    fn decide(
+        &mut self,
+        seq: u64,
+        t_ns: u64,
+        first: GateResult,
+        pose: &mut PoseEstimate,
+    ) -> Result<Outcome, ModelError> {
+        let v = match first.verdict {
+            Ok(Accepted { r, t }) => {
+                self.state.copy_from(&self.next);
+                return Ok(self.tracker.accept(t_ns, r, t));
+            }
+            Err(v) => v,
+        };
+        if let Some(Accepted { r, t }) = self.recompute(seq, t_ns, pose)? {
+            let mut o = self.tracker.accept(t_ns, r, t);
+            o.flags |= PoseFlags::RECOMPUTED;
+            return Ok(o);
+        }
+        pose.reject_reason = match v {
+            GateVerdict::Motion { .. } => NAV_REJECT_GATE_MOTION,
+            _ => NAV_REJECT_GATE_SO3,
+        };
+        let o = self.tracker.reject(t_ns);
+        if o.reset_state {
+            self.state.reset();
+        }
+        Ok(o)
+    }
+
+    /// Processes one frame. `payload` is the frame's `[u8]` slice, `header` its user header.
+    ///
+    /// A refused frame is a pose too (flag FRAME_REJECTED, its reason, the coasted or empty
+    /// pose); the error is only for a model that fails to run.
+    pub fn process(
+        &mut self,
+        header: &FrameHeader,
+        payload: &[u8],
+    ) -> Result<FrameResult, ModelError> {
+        let t_start = Instant::now();
+        let mut lat = [0u32; NAV_STAGE_COUNT];
+        let us = |since: Instant| since.elapsed().as_micros().min(u32::MAX as u128) as u32;
+        let (seq, t_ns) = (header.seq, header.t_ns);
+        let mut pose = PoseEstimate {
+            layout_version: NAV_LAYOUT_VERSION,
+            seq,
+            t_ns,
+            model_id: self.manifest.model_id,
+            ..PoseEstimate::default()
+        };
+        let mut fault = self.validate(header, payload.len());
+        lat[NAV_STAGE_VALIDATE] = us(t_start);
+        let t_pre = Instant::now();
+        if fault.is_none() {
+            fault = self.preprocess(header, payload).err();
+        }
+        lat[NAV_STAGE_PREPROCESS] = us(t_pre);
+        if let Some(f) = fault {
+            let o = self.tracker.reject(t_ns);
+            if o.reset_state {
+                self.state.reset();
+            }
+            fill(&mut pose, &o, PoseFlags::FRAME_REJECTED, f.reason());
+            lat[NAV_STAGE_TOTAL] = us(t_start);
+            pose.latency_us = lat;
+            return Ok(FrameResult {
+                pose,
+                fault: Some(f),
+                gate_reject: None,
+            });
+        }
+        let (rgb_us, depth_us) = self.backbones.run(&mut self.features)?;
+        lat[NAV_STAGE_RGB_BACKBONE] = rgb_us;
+        lat[NAV_STAGE_DEPTH_BACKBONE] = depth_us;
+        // recurrent step from the current state; the state itself is untouched until accepted
+        let t_rec = Instant::now();
+        self.step(false)?;
+        self.corrupt(seq, false);
+        lat[NAV_STAGE_RECURRENT] = us(t_rec);
+        let t_gate = Instant::now();
+        let first = self.gate(t_ns);
+        pose.orth_residual = first.orth;
+        pose.det_r = first.det;
+        let gate_reject = first.verdict.err();
+        let outcome = self.decide(seq, t_ns, first, &mut pose)?;
+        let reason = pose.reject_reason;
+        fill(&mut pose, &outcome, PoseFlags::NONE, reason);
+        lat[NAV_STAGE_GATE] = us(t_gate);
+        lat[NAV_STAGE_TOTAL] = us(t_start);
+        pose.latency_us = lat;
+        Ok(FrameResult {
+            pose,
+            fault: None,
+            gate_reject,
+        })
+    }
+}
+
+/// The tracker's outcome into the pose message: the typed mode and flags become wire values.
+fn fill(pose: &mut PoseEstimate, o: &Outcome, extra: PoseFlags, reason: u32) {
+    pose.mode = o.mode.wire();
+    pose.flags = (o.flags | extra).bits();
+    pose.age_ns = o.age_ns;
+    pose.consecutive_rejects = o.consecutive_rejects;
+    pose.reject_reason = reason;
+    pose.r = so3::row_major(&o.r);
+    pose.q = so3::quaternion_wxyz(&o.r);
+    pose.t = [o.t.x, o.t.y, o.t.z];
+}
+
+/// The fields of a pose that must be identical between two runs on the same frames (all but
+/// publish time and latency).
+pub fn deterministic_part(p: &PoseEstimate) -> PoseEstimate {
+    PoseEstimate {
+        publish_time_ns: 0,
+        latency_us: [0; NAV_STAGE_COUNT],
+        ..*p
+    }
+}

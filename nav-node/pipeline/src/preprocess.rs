@@ -1,0 +1,285 @@
+//! The pixels into the backbones' input tensors, checked on the way (one pass over each plane):
+//! a blank image, non-finite or implausible depth, and a map with too little depth are faults.
+
+use nav_msgs::*;
+
+use crate::frame::FrameFault;
+use crate::manifest::{DepthNorm, RgbNorm};
+
+/// Content checks of the pixels.
+#[derive(Debug, Clone, Copy)]
+pub struct ContentLimits {
+    /// Pixels with depth needed.
+    pub min_valid_depth: u32,
+    /// Spread at or below which the RGB image is blank.
+    pub blank_spread_dn: u8,
+    /// Largest plausible depth, m.
+    pub max_depth_m: f32,
+}
+
+/// Normalisation of the RGB plane, precomputed: one table per channel indexed by the sum of a
+/// `downsample` × `downsample` block of u8 values, x = table[c][sum].
+#[derive(Debug, Clone)]
+pub struct RgbCoeffs {
+    lut: [Vec<f32>; 3],
+    downsample: usize,
+}
+
+impl RgbCoeffs {
+    /// From the manifest's `scale`, `mean`, `std` and `downsample`:
+    /// x = (mean of the block · scale − mean) / std.
+    pub fn new(n: &RgbNorm) -> Self {
+        let ds = n.downsample.max(1);
+        let count = (ds * ds) as f64;
+        let lut = std::array::from_fn(|c| {
+            (0..=255 * ds * ds)
+                .map(|sum| ((sum as f64 / count * n.scale - n.mean[c]) / n.std[c]) as f32)
+                .collect()
+        });
+        Self {
+            lut,
+            downsample: ds,
+        }
+    }
+}
+
+/// Converts the RGB plane into the backbone's 1×3×h×w tensor (h, w the plane's size divided by
+/// the downsampling); rejects a blank image.
+#[inline(never)]
+pub fn preprocess_rgb(
+    payload: &[u8],
+    p: &ImagePlane,
+    k: &RgbCoeffs,
+    limits: &ContentLimits,
+    out: &mut [f32],
+) -> Result<(), FrameFault> {
+    let (w, h) = (p.width as usize, p.height as usize);
+    let ds = k.downsample;
+    let (ow, oh) = (w / ds, h / ds);
+    let plane = ow * oh;
+    let (r_out, rest) = out.split_at_mut(plane);
+    let (g_out, b_out) = rest.split_at_mut(plane);
+    let (r_lut, g_lut, b_lut) = (&k.lut[0][..], &k.lut[1][..], &k.lut[2][..]);
+    let row_at = |y: usize| &payload[p.offset as usize + y * p.stride as usize..][..w * 3];
+    // the spread over contiguous rows vectorises
+    let (mut lo, mut hi) = (u8::MAX, u8::MIN);
+    for y in 0..h {
+        let row = row_at(y);
+        lo = lo.min(row.iter().copied().min().unwrap_or(u8::MAX));
+        hi = hi.max(row.iter().copied().max().unwrap_or(u8::MIN));
+    }
+    if hi.saturating_sub(lo) <= limits.blank_spread_dn {
+        return Err(FrameFault::ImageBlank { min: lo, max: hi });
+    }
+    for oy in 0..oh {
+        let o = oy * ow;
+        let planes = r_out[o..o + ow]
+            .iter_mut()
+            .zip(&mut g_out[o..o + ow])
+            .zip(&mut b_out[o..o + ow]);
+        if ds == 1 {
+            for (px, ((r, g), b)) in row_at(oy).chunks_exact(3).zip(planes) {
+                *r = r_lut[px[0] as usize];
+                *g = g_lut[px[1] as usize];
+                *b = b_lut[px[2] as usize];
+            }
+        } else {
+            let (a, c) = (row_at(2 * oy), row_at(2 * oy + 1));
+            for ((top, bottom), ((r, g), b)) in a.chunks_exact(6).zip(c.chunks_exact(6)).zip(planes)
+            {
+                let sum = |ch: usize| {
+                    top[ch] as usize
+                        + top[ch + 3] as usize
+                        + bottom[ch] as usize
+                        + bottom[ch + 3] as usize
+                };
+                *r = r_lut[sum(0)];
+                *g = g_lut[sum(1)];
+                *b = b_lut[sum(2)];
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Converts the depth plane into the backbone's 1×1×h×w tensor (the maximum of each
+/// downsampling block; valid depths are > 0); rejects non-finite or implausible values and a
+/// map with too little depth.
+#[inline(never)]
+pub fn preprocess_depth(
+    payload: &[u8],
+    p: &ImagePlane,
+    n: &DepthNorm,
+    limits: &ContentLimits,
+    out: &mut [f32],
+) -> Result<(), FrameFault> {
+    let (w, h) = (p.width as usize, p.height as usize);
+    let ds = n.downsample.max(1);
+    let ow = w / ds;
+    let (scale, invalid) = (n.scale as f32, n.invalid_value as f32);
+    let mut valid = 0u32;
+    // a pass over every pixel: checks, and the block maxima (in metres) into `out`
+    out.fill(0.0);
+    for y in 0..h {
+        let row = &payload[p.offset as usize + y * p.stride as usize..][..w * 4];
+        let oy = y / ds;
+        for (x, b) in row.chunks_exact(4).enumerate() {
+            let d = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+            if !(d.is_finite() && (0.0..=limits.max_depth_m).contains(&d)) {
+                return Err(FrameFault::DepthNotFinite {
+                    index: (y * w + x) as u32,
+                    value: d,
+                });
+            }
+            if d != NAV_DEPTH_INVALID {
+                valid += 1;
+            }
+            let ox = x / ds;
+            if ox < ow && oy < h / ds {
+                let o = &mut out[oy * ow + ox];
+                *o = o.max(d);
+            }
+        }
+    }
+    if valid < limits.min_valid_depth {
+        return Err(FrameFault::DepthEmpty {
+            valid,
+            needed: limits.min_valid_depth,
+        });
+    }
+    for v in out.iter_mut() {
+        *v = if *v == NAV_DEPTH_INVALID {
+            invalid
+        } else {
+            *v * scale
+        };
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn good() -> (FrameHeader, usize) {
+        let l = nav_ipc::FrameLayout::new(405, 281, 203, 141).unwrap();
+        (
+            l.header(3, 1000, [1278.0, 1278.0, 202.0, 140.0], 0),
+            l.payload_len as usize,
+        )
+    }
+
+    #[test]
+    fn pixel_content_faults() {
+        let (h, n) = good();
+        let mut payload = vec![0u8; n];
+        let k = RgbCoeffs::new(&RgbNorm {
+            image: None,
+            downsample: 1,
+            scale: 1.0 / 255.0,
+            mean: [0.0; 3],
+            std: [1.0; 3],
+        });
+        let lim = ContentLimits {
+            min_valid_depth: 10,
+            blank_spread_dn: 2,
+            max_depth_m: 100.0,
+        };
+        let mut out = vec![0f32; 405 * 281 * 3];
+        assert_eq!(
+            preprocess_rgb(&payload, &h.rgb, &k, &lim, &mut out),
+            Err(FrameFault::ImageBlank { min: 0, max: 0 })
+        );
+        payload[99] = 200; // pixel 33, red
+        assert_eq!(preprocess_rgb(&payload, &h.rgb, &k, &lim, &mut out), Ok(()));
+        assert!(
+            (out[33] - 200.0 / 255.0).abs() < 1e-6,
+            "pixel 33's red channel"
+        );
+        let dn = DepthNorm {
+            image: None,
+            downsample: 1,
+            scale: 0.5,
+            invalid_value: 0.0,
+        };
+        let mut d = vec![0f32; 203 * 141];
+        assert_eq!(
+            preprocess_depth(&payload, &h.depth, &dn, &lim, &mut d),
+            Err(FrameFault::DepthEmpty {
+                valid: 0,
+                needed: 10
+            })
+        );
+        let off = h.depth.offset as usize;
+        for i in 0..20 {
+            payload[off + 4 * i..off + 4 * i + 4].copy_from_slice(&2.0f32.to_le_bytes());
+        }
+        assert_eq!(
+            preprocess_depth(&payload, &h.depth, &dn, &lim, &mut d),
+            Ok(())
+        );
+        assert_eq!((d[0], d[25]), (1.0, 0.0));
+        payload[off + 40..off + 44].copy_from_slice(&f32::NAN.to_le_bytes());
+        let e = preprocess_depth(&payload, &h.depth, &dn, &lim, &mut d).unwrap_err();
+        assert_eq!(e.reason(), NAV_REJECT_DEPTH_NOT_FINITE);
+        assert_eq!(e.to_string(), "depth pixel 10 is NaN");
+    }
+
+    #[test]
+    fn two_by_two_reductions_are_the_block_mean_and_the_block_max() {
+        // a 5x3 RGB plane (odd sizes: the last column and row are dropped) and a 5x3 depth map
+        let rgb = ImagePlane {
+            offset: 0,
+            width: 5,
+            height: 3,
+            stride: 15,
+            format: NAV_PIXEL_FORMAT_RGB8,
+            reserved: 0,
+        };
+        let depth = ImagePlane {
+            offset: 48,
+            width: 5,
+            height: 3,
+            stride: 20,
+            format: NAV_PIXEL_FORMAT_DEPTH_F32,
+            reserved: 0,
+        };
+        let mut payload = vec![0u8; 48 + 60];
+        for (i, v) in payload[..45].iter_mut().enumerate() {
+            *v = (i * 5) as u8;
+        }
+        let d = [
+            1.0f32, 0.0, 2.0, 4.0, 9.0, 0.0, 3.0, 0.0, 0.0, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0,
+        ];
+        for (i, v) in d.iter().enumerate() {
+            payload[48 + 4 * i..48 + 4 * i + 4].copy_from_slice(&v.to_le_bytes());
+        }
+        let lim = ContentLimits {
+            min_valid_depth: 1,
+            blank_spread_dn: 0,
+            max_depth_m: 100.0,
+        };
+        let k = RgbCoeffs::new(&RgbNorm {
+            image: None,
+            downsample: 2,
+            scale: 1.0,
+            mean: [0.0; 3],
+            std: [1.0; 3],
+        });
+        let mut out = vec![0f32; 3 * 2];
+        preprocess_rgb(&payload, &rgb, &k, &lim, &mut out).unwrap();
+        // red of output (0, 0): bytes 0, 3 (row 0) and 15, 18 (row 1), times 5
+        assert_eq!(out[0], (0.0 + 15.0 + 75.0 + 90.0) / 4.0);
+        // green of output (1, 0): bytes 7, 10, 22, 25
+        assert_eq!(out[2 + 1], (35.0 + 50.0 + 110.0 + 125.0) / 4.0);
+        let n = DepthNorm {
+            image: None,
+            downsample: 2,
+            scale: 0.5,
+            invalid_value: 0.0,
+        };
+        let mut dout = vec![0f32; 2];
+        preprocess_depth(&payload, &depth, &n, &lim, &mut dout).unwrap();
+        assert_eq!(dout, vec![3.0 * 0.5, 4.0 * 0.5]);
+    }
+}

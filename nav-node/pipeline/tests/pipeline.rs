@@ -1,0 +1,231 @@
+//! The pipeline on rendered frames with the committed flight model: determinism, the gate with
+//! roll-back and recompute, the modes, and bad input (never a panic; everything counted).
+
+use nav_msgs::*;
+use nav_pipeline::fault::InjectedFault;
+use nav_pipeline::{FrameResult, Mode, Pipeline, PipelineConfig, deterministic_part};
+use sim_feeder::run::{PoseSource, RenderRun, RenderSource, SceneOptions};
+use sim_feeder::scenario::ScenarioKind;
+
+mod common;
+
+use common::{Frame, config};
+
+fn pipeline(cfg: &PipelineConfig) -> Pipeline {
+    Pipeline::new(cfg, &common::manifest()).unwrap()
+}
+
+/// What the node's health counts of a stream of results.
+#[derive(Debug, Default)]
+struct Counts {
+    frames_rejected: u64,
+    gate_rejects: u64,
+    recomputes: u64,
+    by_reason: [u64; NAV_REJECT_REASON_SLOTS],
+}
+
+impl Counts {
+    fn add(&mut self, r: &FrameResult) {
+        self.frames_rejected += u64::from(r.fault.is_some());
+        self.gate_rejects += u64::from(r.gate_reject.is_some());
+        self.recomputes += u64::from(r.pose.recompute_count);
+        if r.pose.reject_reason != NAV_REJECT_NONE {
+            self.by_reason[r.pose.reject_reason as usize] += 1;
+        }
+    }
+}
+
+fn frames(kind: ScenarioKind, seed: u64, n: usize) -> Vec<Frame> {
+    let run = RenderRun::new(
+        &PoseSource::Scenario {
+            kind,
+            seed,
+            frames: Some(n),
+            rate_hz: 10.0,
+        },
+        &SceneOptions::default(),
+    )
+    .unwrap();
+    common::collect(&mut RenderSource::new(&run))
+}
+
+fn run_counted(p: &mut Pipeline, frames: &[Frame], counts: &mut Counts) -> Vec<PoseEstimate> {
+    frames
+        .iter()
+        .map(|(h, b)| {
+            let r = p.process(h, b).unwrap();
+            counts.add(&r);
+            deterministic_part(&r.pose)
+        })
+        .collect()
+}
+
+fn run_all(p: &mut Pipeline, frames: &[Frame]) -> Vec<PoseEstimate> {
+    run_counted(p, frames, &mut Counts::default())
+}
+
+#[test]
+fn same_frames_same_pose_stream_on_one_and_two_threads() {
+    let f = frames(ScenarioKind::ApproachEarth, 21, 12);
+    let mut cfg = config();
+    let a = run_all(&mut pipeline(&cfg), &f);
+    let b = run_all(&mut pipeline(&cfg), &f);
+    cfg.threads.backbones = 2;
+    let c = run_all(&mut pipeline(&cfg), &f);
+    assert_eq!(a, b);
+    assert_eq!(a, c, "two backbone threads changed the result");
+    assert!(
+        a.iter().all(|p| p.flags & NAV_POSE_FLAG_VALID != 0),
+        "rendered envelope frames are accepted"
+    );
+    assert_eq!(a[11].mode, NAV_MODE_TRACKING);
+    assert_eq!(
+        a[0].flags & NAV_POSE_FLAG_CONVERGED,
+        0,
+        "the first frames are flagged not converged"
+    );
+}
+
+#[test]
+fn a_gate_failure_rolls_back_recomputes_coasts_goes_lost_and_a_reset_reacquires() {
+    let f = frames(ScenarioKind::Tumble, 22, 16);
+    let cfg = config();
+    let max_rejects = cfg.tracker.max_consecutive_rejects as u64;
+
+    // frame 6's first attempt is corrupted: the recompute (fresh state) passes, the state rolls back
+    let mut p = pipeline(&cfg);
+    p.inject(Some(InjectedFault {
+        first_seq: 6,
+        last_seq: 6,
+        recompute_too: false,
+    }));
+    let mut counts = Counts::default();
+    let with_bad = run_counted(&mut p, &f, &mut counts);
+    assert_eq!(counts.gate_rejects, 1);
+    assert_eq!(counts.recomputes, 1);
+    assert_eq!(
+        with_bad[6].flags & (NAV_POSE_FLAG_VALID | NAV_POSE_FLAG_RECOMPUTED),
+        NAV_POSE_FLAG_VALID | NAV_POSE_FLAG_RECOMPUTED
+    );
+    assert_eq!(with_bad[6].recompute_count, 1);
+    // the next frame's output is what it would have been without the bad frame
+    let mut q = pipeline(&cfg);
+    let without: Vec<Frame> = f.iter().filter(|(h, _)| h.seq != 6).cloned().collect();
+    let skipped = run_all(&mut q, &without);
+    assert_eq!(with_bad[7].r, skipped[6].r, "state was not rolled back");
+    assert_eq!(with_bad[7].t, skipped[6].t);
+    let mut clean = pipeline(&cfg);
+    let normal = run_all(&mut clean, &f);
+    assert_ne!(
+        with_bad[7].t, normal[7].t,
+        "the test must tell rolled-back from untouched state"
+    );
+
+    // every attempt corrupted from frame 6 on: COASTING (invalid, aged) then LOST
+    let mut p = pipeline(&cfg);
+    p.inject(Some(InjectedFault {
+        first_seq: 6,
+        last_seq: u64::MAX,
+        recompute_too: true,
+    }));
+    let mut counts = Counts::default();
+    let out = run_counted(&mut p, &f[..(6 + max_rejects + 2) as usize], &mut counts);
+    for k in 6..6 + max_rejects as usize {
+        assert_eq!(out[k].mode, NAV_MODE_COASTING, "frame {k}");
+        assert_eq!(out[k].flags & NAV_POSE_FLAG_VALID, 0);
+        assert_ne!(out[k].flags & NAV_POSE_FLAG_COASTED, 0);
+        assert_eq!(out[k].age_ns, f[k].0.t_ns - f[5].0.t_ns);
+        assert_eq!(out[k].reject_reason, NAV_REJECT_GATE_SO3);
+    }
+    let lost = &out[6 + max_rejects as usize];
+    assert_eq!(lost.mode, NAV_MODE_LOST);
+    assert!(p.state().is_zero(), "LOST resets the LSTM state");
+    assert_eq!(
+        counts.by_reason[NAV_REJECT_GATE_SO3 as usize],
+        max_rejects + 2
+    );
+    // a reset command brings ACQUIRING back
+    p.inject(None);
+    p.reset();
+    assert_eq!(p.mode(), Mode::Acquiring);
+    let r = p.process(&f[15].0, &f[15].1).unwrap().pose;
+    assert_eq!(
+        (r.mode, r.flags & NAV_POSE_FLAG_VALID),
+        (NAV_MODE_ACQUIRING, NAV_POSE_FLAG_VALID)
+    );
+}
+
+#[test]
+fn bad_frames_are_rejected_counted_and_the_next_good_frame_is_processed() {
+    let f = frames(ScenarioKind::Approach, 23, 18);
+    let cfg = config();
+    let mut p = pipeline(&cfg);
+    let mut counts = Counts::default();
+    for (h, b) in &f[..3] {
+        p.process(h, b).unwrap();
+    }
+    let depth_at = |h: &FrameHeader, i: usize| h.depth.offset as usize + 4 * i;
+    // each case takes the next rendered frame (its own seq and time) and breaks one thing
+    let mut cases: Vec<(&str, FrameHeader, Vec<u8>, u32)> = Vec::new();
+    let (mut h, b) = f[3].clone();
+    h.rgb.width = 320;
+    cases.push(("geometry", h, b, NAV_REJECT_GEOMETRY));
+    let (mut h, b) = f[4].clone();
+    h.layout_version = 7;
+    cases.push(("layout version", h, b, NAV_REJECT_LAYOUT_VERSION));
+    let (h, mut b) = f[5].clone();
+    let i = depth_at(&h, 5000);
+    b[i..i + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    cases.push(("NaN depth", h, b, NAV_REJECT_DEPTH_NOT_FINITE));
+    let (h, mut b) = f[6].clone();
+    for k in 0..(h.depth.width * h.depth.height) as usize {
+        let o = depth_at(&h, k);
+        b[o..o + 4].copy_from_slice(&0f32.to_le_bytes());
+    }
+    cases.push(("empty depth", h, b, NAV_REJECT_DEPTH_EMPTY));
+    let (h, mut b) = f[7].clone();
+    b[..h.rgb.byte_len() as usize].fill(0);
+    cases.push(("all-black image", h, b, NAV_REJECT_IMAGE_BLANK));
+    let (mut h, b) = f[8].clone();
+    h.t_ns = f[1].0.t_ns;
+    cases.push(("timestamp regression", h, b, NAV_REJECT_TIME_REGRESSION));
+    let (mut h, b) = f[9].clone();
+    h.seq = 7; // the last seq the node took
+    cases.push(("repeated seq", h, b, NAV_REJECT_SEQ_REPEAT));
+    let (h, b) = f[10].clone();
+    cases.push((
+        "short payload",
+        h,
+        b[..b.len() - 16].to_vec(),
+        NAV_REJECT_PAYLOAD_SIZE,
+    ));
+    for (name, h, b, reason) in &cases {
+        let r = p.process(h, b).unwrap();
+        counts.add(&r);
+        assert_eq!(r.fault.map(|f| f.reason()), Some(*reason), "{name}");
+        assert_eq!(r.pose.reject_reason, *reason, "{name}");
+        assert_ne!(r.pose.flags & NAV_POSE_FLAG_FRAME_REJECTED, 0, "{name}");
+        assert_eq!(r.pose.flags & NAV_POSE_FLAG_VALID, 0, "{name}");
+        assert_eq!(counts.by_reason[*reason as usize], 1, "{name} counted once");
+    }
+    assert_eq!(counts.frames_rejected, cases.len() as u64);
+    // eight rejects in a row: past the limit, LOST
+    assert_eq!(p.mode(), Mode::Lost);
+    // a good frame is processed again, acquisition starts over
+    let r = p.process(&f[11].0, &f[11].1).unwrap();
+    assert!(r.fault.is_none());
+    assert_eq!(
+        (r.pose.mode, r.pose.flags & NAV_POSE_FLAG_VALID),
+        (NAV_MODE_ACQUIRING, NAV_POSE_FLAG_VALID)
+    );
+    for (h, b) in &f[12..17] {
+        p.process(h, b).unwrap();
+    }
+    assert_eq!(p.mode(), Mode::Tracking);
+    // a sensor gap longer than max_gap_ms resets the state and acquisition starts over
+    let mut gap = f[17].0;
+    gap.t_ns += (cfg.tracker.max_gap_ms * 2e6) as u64;
+    let r = p.process(&gap, &f[17].1).unwrap();
+    assert_eq!(r.pose.mode, NAV_MODE_ACQUIRING);
+    assert_eq!(r.pose.flags & NAV_POSE_FLAG_CONVERGED, 0);
+}

@@ -1,0 +1,106 @@
+//! The text report.
+
+use nav_pipeline::manifest::Manifest;
+
+use super::measure::Report;
+
+/// Prints `report` as the table engineers read.
+pub fn print_report(report: &Report, manifest: &Manifest) {
+    println!(
+        "nav-node bench: {} frames, {} backbone thread(s), model {}",
+        report.frames,
+        report.threads,
+        manifest.path.display()
+    );
+    println!(
+        "  frames: {}, {} pass(es); {} valid poses, {} frames rejected, {} gate rejects",
+        report.source,
+        report.passes,
+        report.valid_poses,
+        report.rejected_frames,
+        report.gate_rejects
+    );
+    println!(
+        "  {:<16} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
+        "stage", "p50 µs", "p99 µs", "p99.9 µs", "max µs", "MFLOP", "GFLOP/s"
+    );
+    for s in &report.stages {
+        let (mflop, rate) = if s.flops > 0 {
+            (
+                format!("{:.1}", s.flops as f64 / 1e6),
+                format!("{:.1}", s.gflops_at_p50),
+            )
+        } else {
+            (String::new(), String::new())
+        };
+        println!(
+            "  {:<16} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
+            s.name, s.p50_us, s.p99_us, s.p999_us, s.max_us, mflop, rate
+        );
+    }
+    let t = &report.total;
+    println!(
+        "  {:<16} {:>8} {:>8} {:>8} {:>8}",
+        "total", t.p50_us, t.p99_us, t.p999_us, t.max_us
+    );
+    for (t, how) in [
+        (&report.transport, "event wake-up"),
+        (&report.transport_polling, "receiver spinning"),
+    ] {
+        if let Some(t) = t {
+            println!(
+                "  {:<16} {:>8} {:>8} {:>8} {:>8}   send → receive, {how}",
+                "transport", t.p50_us, t.p99_us, t.p999_us, t.max_us
+            );
+        }
+    }
+    println!(
+        "  CPU {:.0} µs per frame (all threads), peak RSS {:.1} MiB ({:.1} MiB of it the bench's \
+         frames), model files {:.2} MB",
+        report.cpu_us_per_frame,
+        report.peak_rss_kib as f64 / 1024.0,
+        report.frames_bytes as f64 / 1048576.0,
+        report.model_bytes as f64 / 1e6
+    );
+    if let Some(p) = &report.peak {
+        println!(
+            "  backbones reach {:.1} % of the told peak of {} GFLOP/s",
+            100.0 * p.backbone_fraction,
+            p.peak_gflops
+        );
+    }
+    if let Some(nodes) = &report.nodes {
+        println!("  nodes (tract's optimised graphs, zero inputs; those ≥ 2 % of their stage):");
+        println!(
+            "    {:<10} {:>8} {:>6}  {:<18} {:<44} detail",
+            "model", "p50 µs", "share", "operator", "node"
+        );
+        for n in nodes.iter().filter(|n| n.share >= 0.02) {
+            println!(
+                "    {:<10} {:>8.1} {:>5.1}%  {:<18} {:<44} {}",
+                n.stage,
+                n.p50_us,
+                100.0 * n.share,
+                n.op,
+                n.node,
+                n.detail
+            );
+        }
+    }
+    if let Some(b) = &report.budget {
+        let stages: Vec<String> = b
+            .stage_fraction_p999
+            .iter()
+            .filter(|(_, f)| *f >= 0.001)
+            .map(|(n, f)| format!("{n} {:.1} %", 100.0 * f))
+            .collect();
+        println!(
+            "  budget: period {:.1} ms; p99.9 per stage: {}; margin {:.0} µs ({:.0} %): {}",
+            b.period_us / 1e3,
+            stages.join(", "),
+            b.margin_p999_us,
+            100.0 * b.margin_fraction,
+            if b.holds { "holds" } else { "DOES NOT HOLD" }
+        );
+    }
+}

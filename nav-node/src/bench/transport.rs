@@ -1,0 +1,87 @@
+//! `--transport`: frames over iceoryx2 between two threads, send → receive.
+
+use std::time::{Duration, Instant};
+
+use nav_ipc::IpcConfig;
+use nav_msgs::*;
+
+use super::frames::FrameSet;
+use super::measure::{Total, total};
+use crate::config::Config;
+use crate::sys::monotonic_ns;
+
+/// Send → receive latency of default-geometry frames between two threads over iceoryx2: the
+/// receiver woken by the frames event as the node is (`poll` false), or spinning on the
+/// subscriber (`poll` true: the shared-memory hand-off alone, for the budget; the node never
+/// spins).
+pub fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Total> {
+    fn fail(what: &str, e: impl std::fmt::Debug) -> anyhow::Error {
+        anyhow::anyhow!("transport bench: {what} on `{NAV_FRAMES_SERVICE}`: {e:?}")
+    }
+    // the sender paces one frame per 2 ms; the receiver waits that long and 10 s more
+    const GAP: Duration = Duration::from_millis(2);
+    let sent = frames + 10;
+    let wait = GAP * sent as u32 + Duration::from_secs(10);
+    let ipc = IpcConfig::with_prefix(format!("nav_bench_{}_{}", std::process::id(), poll as u8));
+    let set = FrameSet::synthetic(cfg, 1)?;
+    let (h0, payload) = set.frames[0].clone();
+    let node = ipc.node("nav-bench")?;
+    let service = nav_ipc::frames(&node)?;
+    let sub = service
+        .subscriber_builder()
+        .create()
+        .map_err(|e| fail("subscriber", e))?;
+    let listener = nav_ipc::listener(&node, NAV_FRAMES_SERVICE)?;
+    let ipc2 = ipc.clone();
+    let sender = std::thread::spawn(move || -> anyhow::Result<()> {
+        let node = ipc2.node("nav-bench-pub")?;
+        let service = nav_ipc::frames(&node)?;
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(payload.len())
+            .create()
+            .map_err(|e| fail("publisher", e))?;
+        let notifier = nav_ipc::notifier(&node, NAV_FRAMES_SERVICE)?;
+        std::thread::sleep(Duration::from_millis(50));
+        for i in 0..sent {
+            let s = publisher
+                .loan_slice_uninit(payload.len())
+                .map_err(|e| fail("loan", e))?;
+            let mut s = s.write_from_slice(&payload);
+            let mut h = h0;
+            h.seq = i as u64;
+            // the send time travels as the frame time (bench only): send → receive
+            h.t_ns = monotonic_ns();
+            *s.user_header_mut() = h;
+            s.send().map_err(|e| fail("send", e))?;
+            notifier.notify().map_err(|e| fail("notify", e))?;
+            std::thread::sleep(GAP);
+        }
+        Ok(())
+    });
+    let mut lat = Vec::with_capacity(sent);
+    let deadline = Instant::now() + wait;
+    while lat.len() < sent && Instant::now() < deadline {
+        if poll {
+            std::hint::spin_loop();
+        } else {
+            let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+        }
+        while let Some(s) = sub.receive().map_err(|e| fail("receive", e))? {
+            let now = monotonic_ns();
+            lat.push((now.saturating_sub(s.user_header().t_ns) / 1000) as u32);
+        }
+    }
+    sender
+        .join()
+        .map_err(|_| anyhow::anyhow!("sender thread panicked"))??;
+    // every frame sent must arrive: a bench over part of them would hide the loss
+    anyhow::ensure!(
+        lat.len() == sent,
+        "transport bench: {} of {sent} frames received on `{NAV_FRAMES_SERVICE}` within {} s",
+        lat.len(),
+        wait.as_secs()
+    );
+    let lat = lat.split_off(10);
+    Ok(total(&lat))
+}

@@ -1,0 +1,102 @@
+//! `nav-node check`: validates a configuration and its models, prints what was resolved and
+//! the per-stage budget on synthetic frames.
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use crate::load;
+
+/// `nav-node check --config FILE`.
+pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
+    let (cfg, manifest) = load(config)?;
+    println!("config     {}", cfg.path.display());
+    println!(
+        "manifest   {} (model id {:016x}, {} parameters)",
+        manifest.path.display(),
+        manifest.model_id,
+        manifest.parameters
+    );
+    for (name, f) in &manifest.files {
+        let ins: Vec<String> = f
+            .inputs
+            .iter()
+            .map(|t| format!("{} {:?}", t.name, t.shape))
+            .collect();
+        let outs: Vec<String> = f
+            .outputs
+            .iter()
+            .map(|t| format!("{} {:?}", t.name, t.shape))
+            .collect();
+        println!(
+            "  {name:<10} {} sha256 ok; in {}; out {}; {:.1} MFLOP",
+            f.file,
+            ins.join(", "),
+            outs.join(", "),
+            f.flops as f64 / 1e6
+        );
+    }
+    println!(
+        "camera     rgb {}x{}, depth {}x{} (matches the model inputs)",
+        cfg.camera.rgb_width,
+        cfg.camera.rgb_height,
+        cfg.camera.depth_width,
+        cfg.camera.depth_height
+    );
+    println!(
+        "gate       tau_orth {}, tau_det {}, motion gate {} ({} deg/s + {} deg, {} m/s + {} m)",
+        cfg.gate.tau_orth,
+        cfg.gate.tau_det,
+        if cfg.gate.motion_gate { "on" } else { "off" },
+        cfg.gate.max_rate_deg_s,
+        cfg.gate.motion_margin_deg,
+        cfg.gate.max_speed_m_s,
+        cfg.gate.motion_margin_m
+    );
+    println!(
+        "tracker    acquire {} frames, LOST after {} rejects or a {} ms gap, {} recompute(s)",
+        cfg.tracker.acquire_frames,
+        cfg.tracker.max_consecutive_rejects,
+        cfg.tracker.max_gap_ms,
+        cfg.tracker.max_recomputes
+    );
+    let ipc = crate::node::ipc_config(&cfg);
+    println!(
+        "timing     {:?} pacing, deadline {} ms, health every {} ms; {} backbone thread(s); iceoryx2 prefix {}",
+        cfg.timing.pacing,
+        cfg.timing.deadline_ms,
+        cfg.timing.health_period_ms,
+        cfg.threads.backbones,
+        ipc.prefix.as_deref().unwrap_or("(default)")
+    );
+    let rt = &cfg.realtime;
+    println!(
+        "realtime   mlockall {}, {}, pin cores {:?}; when refused: {:?}",
+        if rt.mlockall { "on" } else { "off" },
+        match rt.sched_fifo_priority {
+            0 => "normal scheduling".to_string(),
+            p => format!("SCHED_FIFO priority {p}"),
+        },
+        cfg.threads.pin_cores,
+        rt.on_failure
+    );
+    // the budget: load the models and time each stage on synthetic frames
+    let pipeline = crate::build_pipeline(&cfg, &manifest)?;
+    let report = crate::bench::check_budget(&cfg, &manifest, pipeline, 30)?;
+    println!(
+        "budget     per-stage latency over 30 frames after warm-up (p50 / p99 µs), deadline {} ms:",
+        cfg.timing.deadline_ms
+    );
+    for s in &report.stages {
+        println!("  {:<16} {:>8} / {:>8}", s.name, s.p50_us, s.p99_us);
+    }
+    let margin = cfg.timing.deadline_ms * 1000.0 - report.total.p99_us as f64;
+    println!(
+        "  {:<16} {:>8} / {:>8}   margin to the deadline at p99: {:.0} µs ({:.0} %)",
+        "total",
+        report.total.p50_us,
+        report.total.p99_us,
+        margin,
+        100.0 * margin / (cfg.timing.deadline_ms * 1000.0)
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,239 @@
+//! The node loop: iceoryx2 in, the [`NodeTask`], iceoryx2 out. Event-driven (a WaitSet on the
+//! frames and command events, an interval for health); no busy spin.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use nav_ipc::{IpcConfig, IpcError};
+use nav_msgs::*;
+use nav_pipeline::Pipeline;
+
+use super::NodeTask;
+use crate::config::{Config, Pacing};
+use crate::sys::monotonic_ns;
+
+/// An iceoryx2 error, kept as the source of ours.
+type IoxSource = Box<dyn std::error::Error + Send + Sync>;
+
+/// Why the node stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// Opening services failed.
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// The WaitSet failed.
+    #[error("waitset: {what}")]
+    WaitSet {
+        /// What was being done.
+        what: &'static str,
+        /// iceoryx2's error.
+        #[source]
+        source: IoxSource,
+    },
+    /// Publishing failed.
+    #[error("{service}: cannot publish")]
+    Publish {
+        /// Service.
+        service: &'static str,
+        /// iceoryx2's error.
+        #[source]
+        source: IoxSource,
+    },
+    /// Inference failed (tract).
+    #[error(transparent)]
+    Model(#[from] nav_pipeline::inference::ModelError),
+}
+
+fn waitset_err(what: &'static str) -> impl Fn(IoxSource) -> NodeError {
+    move |source| NodeError::WaitSet { what, source }
+}
+
+fn publish_err(service: &'static str) -> impl Fn(IoxSource) -> NodeError {
+    move |source| NodeError::Publish { service, source }
+}
+
+/// The iceoryx2 configuration for `cfg`, environment overriding the file.
+pub fn ipc_config(cfg: &Config) -> IpcConfig {
+    let env = IpcConfig::from_env();
+    let nonempty = |s: &str| (!s.is_empty()).then(|| s.to_owned());
+    IpcConfig {
+        prefix: env.prefix.or(nonempty(&cfg.services.iox_prefix)),
+        config_file: env
+            .config_file
+            .or(nonempty(&cfg.services.iox_config).map(Into::into)),
+    }
+}
+
+type Frames = iceoryx2::port::subscriber::Subscriber<nav_ipc::Ipc, [u8], FrameHeader>;
+type Server = iceoryx2::port::server::Server<nav_ipc::Ipc, CommandRequest, (), CommandResponse, ()>;
+
+/// The node's ports on its four services.
+struct Ports {
+    frames: Frames,
+    frames_listener: iceoryx2::port::listener::Listener<nav_ipc::Ipc>,
+    pose: Publisher<nav_ipc::Ipc, PoseEstimate, ()>,
+    pose_notifier: iceoryx2::port::notifier::Notifier<nav_ipc::Ipc>,
+    health: Publisher<nav_ipc::Ipc, NodeHealth, ()>,
+    health_notifier: iceoryx2::port::notifier::Notifier<nav_ipc::Ipc>,
+    server: Server,
+    command_listener: iceoryx2::port::listener::Listener<nav_ipc::Ipc>,
+}
+
+impl Ports {
+    fn open(node: &Node<nav_ipc::Ipc>) -> Result<Self, IpcError> {
+        let frames = nav_ipc::frames(node)?
+            .subscriber_builder()
+            .buffer_size(NAV_FRAMES_SUBSCRIBER_BUFFER)
+            .create()
+            .map_err(nav_ipc::port_err(NAV_FRAMES_SERVICE, "subscriber"))?;
+        let pose = nav_ipc::pose(node)?
+            .publisher_builder()
+            .create()
+            .map_err(nav_ipc::port_err(NAV_POSE_SERVICE, "publisher"))?;
+        let health = nav_ipc::health(node)?
+            .publisher_builder()
+            .create()
+            .map_err(nav_ipc::port_err(NAV_HEALTH_SERVICE, "publisher"))?;
+        let server = nav_ipc::command(node)?
+            .server_builder()
+            .create()
+            .map_err(nav_ipc::port_err(NAV_COMMAND_SERVICE, "server"))?;
+        Ok(Self {
+            frames,
+            frames_listener: nav_ipc::listener(node, NAV_FRAMES_SERVICE)?,
+            pose,
+            pose_notifier: nav_ipc::notifier(node, NAV_POSE_SERVICE)?,
+            health,
+            health_notifier: nav_ipc::notifier(node, NAV_HEALTH_SERVICE)?,
+            server,
+            command_listener: nav_ipc::listener(node, NAV_COMMAND_SERVICE)?,
+        })
+    }
+
+    /// Frames: every one in lockstep, the newest in realtime (the older ones counted).
+    fn serve_frames(&self, task: &mut NodeTask, pacing: Pacing) -> Result<(), NodeError> {
+        loop {
+            let mut sample = match self.frames.receive() {
+                Ok(Some(s)) => s,
+                Ok(None) => return Ok(()),
+                Err(e) => {
+                    tracing::warn!("{NAV_FRAMES_SERVICE}: receive failed: {e}");
+                    return Ok(());
+                }
+            };
+            let received = Instant::now();
+            let mut count = 1;
+            if pacing == Pacing::Realtime {
+                while let Ok(Some(newer)) = self.frames.receive() {
+                    count += 1;
+                    sample = newer;
+                }
+            }
+            let header = *sample.user_header();
+            let pose = task.on_frame(&header, sample.payload(), received, count)?;
+            drop(sample);
+            let total_us = self.publish_pose(pose, received)?;
+            task.on_published(pose.seq, total_us);
+        }
+    }
+
+    /// Publishes `pose` with its publish time and total latency; returns the latency, µs.
+    fn publish_pose(&self, mut pose: PoseEstimate, received: Instant) -> Result<u32, NodeError> {
+        let err = publish_err(NAV_POSE_SERVICE);
+        let sample = self.pose.loan_uninit().map_err(|e| err(e.into()))?;
+        let total_us = received.elapsed().as_micros().min(u32::MAX as u128) as u32;
+        pose.latency_us[NAV_STAGE_TOTAL] = total_us;
+        pose.publish_time_ns = monotonic_ns();
+        sample
+            .write_payload(pose)
+            .send()
+            .map_err(|e| err(e.into()))?;
+        // a failed notify only costs a consumer a wake-up; the pose is in its buffer
+        let _ = self.pose_notifier.notify();
+        Ok(total_us)
+    }
+
+    /// Commands: each answered with the health at that moment.
+    fn serve_commands(&self, task: &mut NodeTask) {
+        loop {
+            let req = match self.server.receive() {
+                Ok(Some(r)) => r,
+                Ok(None) => return,
+                Err(e) => {
+                    tracing::warn!("{NAV_COMMAND_SERVICE}: receive failed: {e}");
+                    return;
+                }
+            };
+            let resp = task.on_command(req.payload());
+            if let Err(e) = req.send_copy(resp) {
+                tracing::warn!("{NAV_COMMAND_SERVICE}: response failed: {e}");
+            }
+        }
+    }
+
+    fn publish_health(&self, h: NodeHealth) -> Result<(), NodeError> {
+        self.health
+            .send_copy(h)
+            .map_err(|e| publish_err(NAV_HEALTH_SERVICE)(e.into()))?;
+        let _ = self.health_notifier.notify();
+        Ok(())
+    }
+}
+
+/// Runs the node until SIGINT/SIGTERM.
+pub fn run(cfg: &Config, pipeline: Pipeline) -> Result<(), NodeError> {
+    let ipc = ipc_config(cfg);
+    let node = ipc.node("nav-node")?;
+    let ports = Ports::open(&node)?;
+    let waitset = WaitSetBuilder::new()
+        .create::<nav_ipc::Ipc>()
+        .map_err(|e| waitset_err("create")(e.into()))?;
+    let _frames_guard = waitset
+        .attach_notification(&ports.frames_listener)
+        .map_err(|e| waitset_err("attach the frames listener")(e.into()))?;
+    let _command_guard = waitset
+        .attach_notification(&ports.command_listener)
+        .map_err(|e| waitset_err("attach the command listener")(e.into()))?;
+    let health_period = Duration::from_secs_f64(cfg.timing.health_period_ms / 1000.0);
+    // commands from clients that do not notify are still served within this poll
+    let poll = health_period.min(Duration::from_millis(100));
+    let mut task = NodeTask::new(cfg, pipeline);
+    let mut next_health = Instant::now();
+    tracing::info!(
+        pacing = ?cfg.timing.pacing,
+        prefix = ipc.prefix.as_deref().unwrap_or("(iceoryx2 default)"),
+        "nav-node ready: subscribed to {NAV_FRAMES_SERVICE}, publishing {NAV_POSE_SERVICE} and {NAV_HEALTH_SERVICE}, serving {NAV_COMMAND_SERVICE}"
+    );
+    loop {
+        let timeout = next_health
+            .saturating_duration_since(Instant::now())
+            .min(poll);
+        match waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
+        {
+            Ok(WaitSetRunResult::TerminationRequest) | Ok(WaitSetRunResult::Interrupt) => break,
+            Ok(_) => {}
+            Err(e) => return Err(waitset_err("wait")(e.into())),
+        }
+        let _ = ports.frames_listener.try_wait(|_| {});
+        let _ = ports.command_listener.try_wait(|_| {});
+        ports.serve_frames(&mut task, cfg.timing.pacing)?;
+        ports.serve_commands(&mut task);
+        let now = Instant::now();
+        if now >= next_health {
+            ports.publish_health(task.on_health())?;
+            while next_health <= now {
+                next_health += health_period;
+            }
+        }
+    }
+    let c = task.counters();
+    tracing::info!(
+        frames_in = c.frames_in,
+        poses_out = c.poses_out,
+        rejected = c.frames_rejected,
+        "nav-node stopping on signal"
+    );
+    Ok(())
+}

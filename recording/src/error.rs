@@ -1,0 +1,116 @@
+//! Why a recording could not be written or read.
+
+use std::path::PathBuf;
+
+/// Why a recording could not be written or read. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// File system error.
+    #[error("recording {path}: {source}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// The output exists and overwriting was not asked for.
+    #[error("recording {0} already exists (remove it or pass --force)")]
+    Exists(PathBuf),
+    /// MCAP-level failure (bad magic, truncated record, CRC).
+    #[error("recording {path}: not a readable MCAP file: {message}")]
+    Mcap {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        message: String,
+    },
+    /// No summary: the writer did not finish (truncated or interrupted).
+    #[error(
+        "recording {0}: no summary section at the end (truncated, or the writer did not finish)"
+    )]
+    NoSummary(PathBuf),
+    /// A channel this reader needs is absent.
+    #[error("recording {path}: no channel `{topic}` with schema {schema} (channels: {found})")]
+    MissingChannel {
+        /// File.
+        path: PathBuf,
+        /// Topic.
+        topic: &'static str,
+        /// Expected schema.
+        schema: &'static str,
+        /// Channels present.
+        found: String,
+    },
+    /// A message does not decode or does not fit the recording's layout.
+    #[error(
+        "recording {path}: message on {topic} at log time {log_time_ns} ns (file offset {offset}): {message}"
+    )]
+    BadMessage {
+        /// File.
+        path: PathBuf,
+        /// Topic.
+        topic: String,
+        /// Log time.
+        log_time_ns: u64,
+        /// Byte offset of the message record in the file.
+        offset: u64,
+        /// What is wrong.
+        message: String,
+    },
+    /// A frame lacks one of its images.
+    #[error("recording {path}: frame at {t_ns} ns has no {missing} message")]
+    IncompleteFrame {
+        /// File.
+        path: PathBuf,
+        /// Log time of the frame.
+        t_ns: u64,
+        /// `/camera/rgb` or `/camera/depth`.
+        missing: &'static str,
+    },
+    /// Frame times do not increase.
+    #[error(
+        "recording {path}: frame time {t_ns} ns is not after the previous frame's {previous_ns} ns"
+    )]
+    TimeNotIncreasing {
+        /// File.
+        path: PathBuf,
+        /// This frame's time.
+        t_ns: u64,
+        /// Previous frame's time.
+        previous_ns: u64,
+    },
+    /// The written file does not read back complete.
+    #[error("recording {path}: wrote {written} frames but {read} read back")]
+    Incomplete {
+        /// File.
+        path: PathBuf,
+        /// Frames written.
+        written: u64,
+        /// Frames found.
+        read: u64,
+    },
+    /// Frame buffers do not match the camera.
+    #[error(
+        "recording {path}: frame at {t_ns} ns has {what} of {got} values, camera needs {expected}"
+    )]
+    FrameSize {
+        /// File.
+        path: PathBuf,
+        /// Frame time.
+        t_ns: u64,
+        /// `rgb` or `depth`.
+        what: &'static str,
+        /// Length given.
+        got: usize,
+        /// Length needed.
+        expected: usize,
+    },
+    /// The calibration message is missing or malformed.
+    #[error("recording {path}: camera calibration: {message}")]
+    Calibration {
+        /// File.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
