@@ -33,7 +33,7 @@ export BINDGEN_EXTRA_CLANG_ARGS_aarch64_unknown_linux_gnu="--sysroot=$SYSROOT -I
 cargo build --release --target "$T" -p nav-node
 file "target/$T/release/nav-node" 2>/dev/null || true
 echo "cross-build: smoke tests under qemu-aarch64 (emulated timings mean nothing)"
-cargo test --release --target "$T" -p nav-node --test golden
+cargo test --release --target "$T" -p nav-pipeline --test golden
 qemu-aarch64 -L "$SYSROOT" "target/$T/release/nav-node" bench --frames 20 --period-ms 1000000 \
   --config deploy/config/nav-node.toml
 echo "cross-build: target/$T/release/nav-node ok"

@@ -18,15 +18,15 @@ command -v valgrind >/dev/null || { echo "instructions: valgrind missing (apt-ge
 [ -x "$bin" ] || cargo build --release -p nav-node
 mkdir -p "$out"
 # stage name, then the function(s) whose inclusive instructions make it (never inlined; see the
-# #[inline(never)] markers in nav-node/src)
+# #[inline(never)] markers in nav-node/pipeline/src)
 stages=(
-  "validate:nav_node::frame::check_header,nav_node::tracker::Tracker::check_sequence"
-  "preprocess:nav_node::frame::preprocess_rgb,nav_node::frame::preprocess_depth"
-  "rgb_backbone:nav_node::backbones::rgb_backbone"
-  "depth_backbone:nav_node::backbones::depth_backbone"
-  "recurrent:nav_node::pipeline::Pipeline::step"
-  "gate:nav_node::pipeline::Pipeline::gate"
-  "total:nav_node::pipeline::Pipeline::process"
+  "validate:nav_pipeline::frame::check_header,nav_pipeline::tracker::Tracker::check_sequence"
+  "preprocess:nav_pipeline::preprocess::preprocess_rgb,nav_pipeline::preprocess::preprocess_depth"
+  "rgb_backbone:nav_pipeline::backbones::rgb_backbone"
+  "depth_backbone:nav_pipeline::backbones::depth_backbone"
+  "recurrent:nav_pipeline::pipeline::Pipeline::step"
+  "gate:nav_pipeline::gate::gate"
+  "total:nav_pipeline::pipeline::Pipeline::process"
 )
 count() { # functions (comma-separated), frames → instructions collected inside them
   local args=() f

@@ -11,5 +11,6 @@ if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import iceoryx2, onnx
 fi
 export NAV_PYTHON="$PWD/$venv/bin/python"
 export NAV_REQUIRE_PYTHON=1
-cargo test --workspace --release "$@"
+# `nav-node/histogram` so that the bench's plot is tested too (flight builds leave it out)
+cargo test --workspace --release --features nav-node/histogram "$@"
 "$NAV_PYTHON" models/check_flight.py

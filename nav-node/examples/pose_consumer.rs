@@ -15,7 +15,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let sub = nav_ipc::pose(&node)?
         .subscriber_builder()
         .create()
-        .map_err(|e| format!("{NAV_POSE_SERVICE}: {e:?}"))?;
+        .map_err(nav_ipc::port_err(NAV_POSE_SERVICE, "subscriber"))?;
     let listener = nav_ipc::listener(&node, NAV_POSE_SERVICE)?;
     println!("subscribed to {NAV_POSE_SERVICE}");
     loop {
@@ -24,7 +24,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if node.wait(Duration::ZERO).is_err() {
             return Ok(());
         }
-        while let Some(s) = sub.receive().map_err(|e| format!("{e:?}"))? {
+        while let Some(s) = sub.receive()? {
             let p = s.payload();
             if p.layout_version != NAV_LAYOUT_VERSION {
                 eprintln!("skipping a pose of layout version {}", p.layout_version);

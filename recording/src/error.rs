@@ -16,7 +16,16 @@ pub enum RecordingError {
     /// The output exists and overwriting was not asked for.
     #[error("recording {0} already exists (remove it or pass --force)")]
     Exists(PathBuf),
-    /// MCAP-level failure (bad magic, truncated record, CRC).
+    /// The MCAP library refused the file or a write.
+    #[error("recording {path}: the MCAP library failed")]
+    McapLibrary {
+        /// File.
+        path: PathBuf,
+        /// The library's error (mcap's reading, the Foxglove SDK's writing).
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// MCAP-level failure found by this crate's own scan (bad magic, truncated record).
     #[error("recording {path}: not a readable MCAP file: {message}")]
     Mcap {
         /// File.

@@ -63,9 +63,9 @@ impl Recording {
             path: path.to_owned(),
             source,
         };
-        let mcap = |e: mcap::McapError| RecordingError::Mcap {
+        let mcap = |e: mcap::McapError| RecordingError::McapLibrary {
             path: path.to_owned(),
-            message: e.to_string(),
+            source: e.into(),
         };
         let file = File::open(path).map_err(io)?;
         // SAFETY: the file is opened read-only; recordings are not modified while replayed

@@ -80,9 +80,9 @@ impl RecordingWriter {
         let handle = context
             .mcap_writer_with_options(options)
             .create(BufWriter::with_capacity(1 << 20, file))
-            .map_err(|e| RecordingError::Mcap {
+            .map_err(|e| RecordingError::McapLibrary {
                 path: path.to_owned(),
-                message: e.to_string(),
+                source: e.into(),
             })?;
         let rgb = context.channel_builder(TOPIC_RGB).build();
         let depth = context.channel_builder(TOPIC_DEPTH).build();
@@ -204,9 +204,9 @@ impl RecordingWriter {
     /// Writes the metadata and summary, checks the file reads back whole, and moves it into
     /// place. Returns the path.
     pub fn finish(mut self) -> Result<PathBuf, RecordingError> {
-        let mcap_err = |path: &Path, e: foxglove::FoxgloveError| RecordingError::Mcap {
+        let mcap_err = |path: &Path, e: foxglove::FoxgloveError| RecordingError::McapLibrary {
             path: path.to_owned(),
-            message: e.to_string(),
+            source: e.into(),
         };
         let handle = self.handle.take().expect("finish runs once");
         handle

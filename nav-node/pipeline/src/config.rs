@@ -16,6 +16,17 @@ pub struct ValueError {
     pub rule: &'static str,
 }
 
+/// Why [`PipelineConfig::from_toml`] refused a text.
+#[derive(Debug, thiserror::Error)]
+pub enum FromTomlError {
+    /// TOML syntax, an unknown key or a wrong type (the message names the key and line).
+    #[error(transparent)]
+    Parse(#[from] toml::de::Error),
+    /// A value out of its range.
+    #[error(transparent)]
+    Value(#[from] ValueError),
+}
+
 /// Ok when `v` is a positive finite number, else the error for `key`.
 pub fn positive(key: &'static str, v: f64) -> Result<(), ValueError> {
     if v.is_finite() && v > 0.0 {
@@ -118,9 +129,9 @@ pub struct PipelineConfig {
 impl PipelineConfig {
     /// The pipeline's sections of a node configuration file's text (other sections are
     /// ignored), validated: how an integrator embedding the pipeline reuses the node's file.
-    pub fn from_toml(text: &str) -> Result<Self, String> {
-        let c: Self = toml::from_str(text).map_err(|e| e.to_string())?;
-        c.validate().map_err(|e| e.to_string())?;
+    pub fn from_toml(text: &str) -> Result<Self, FromTomlError> {
+        let c: Self = toml::from_str(text)?;
+        c.validate()?;
         Ok(c)
     }
 

@@ -268,7 +268,7 @@ pub fn check_header(h: &FrameHeader, payload_len: usize, geo: &Geometry) -> Resu
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::manifest::{DepthNorm, RgbNorm};
     use crate::preprocess::{ContentLimits, RgbCoeffs, preprocess_depth, preprocess_rgb};
@@ -281,7 +281,8 @@ mod tests {
         depth_height: 141,
     };
 
-    fn good() -> (FrameHeader, usize) {
+    /// A header of the default geometry and its payload length.
+    pub(crate) fn good() -> (FrameHeader, usize) {
         let l = nav_ipc::FrameLayout::new(405, 281, 203, 141).unwrap();
         (
             l.header(3, 1000, [1278.0, 1278.0, 202.0, 140.0], 0),

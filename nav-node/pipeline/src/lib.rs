@@ -10,7 +10,27 @@
 //! [`backbones`] (tract, [`inference`]) → LSTM step over a [`recurrent::LstmState`] snapshot →
 //! [`gate`] (SO(3) residuals from [`so3`], motion) → [`tracker`] modes → pose.
 //!
-//! The nav-node binary wraps it in the iceoryx2 loop; a GNC integrator can embed it directly.
+//! The nav-node binary wraps it in the iceoryx2 loop; a GNC integrator can embed it directly,
+//! with the node's own configuration file and models:
+//!
+//! ```
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! # use std::path::Path;
+//! # let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+//! # use nav_recording::{camera::CameraModel, source::{SyntheticSource, next_owned_frame}};
+//! # let mut frames = SyntheticSource::new(CameraModel::default_camera(), 1);
+//! # let (header, payload) = next_owned_frame(&mut frames).unwrap()?;
+//! let text = std::fs::read_to_string(root.join("deploy/config/nav-node.toml"))?;
+//! let cfg = nav_pipeline::PipelineConfig::from_toml(&text)?;
+//! let manifest = nav_pipeline::manifest::Manifest::load(&root.join("models/flight/manifest.toml"))?;
+//! manifest.verify_files()?;
+//! let mut pipeline = nav_pipeline::Pipeline::new(&cfg, &manifest)?; // loads, optimises, warms up
+//! let result = pipeline.process(&header, &payload)?; // a nav_msgs::FrameHeader and its planes
+//! let pose = result.pose; // the PoseEstimate nav-node would publish
+//! assert_eq!((pose.seq, pose.model_id), (header.seq, manifest.model_id));
+//! # Ok(())
+//! # }
+//! ```
 #![warn(missing_docs)]
 
 pub mod backbones;

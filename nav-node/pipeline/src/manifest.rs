@@ -10,12 +10,21 @@ use sha2::{Digest, Sha256};
 #[derive(Debug, thiserror::Error)]
 pub enum ManifestError {
     /// Unreadable file.
-    #[error("model manifest {path}: {message}")]
+    #[error("model manifest {path}: cannot read it")]
     Read {
         /// File.
         path: PathBuf,
-        /// Cause.
-        message: String,
+        /// The system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Not a manifest: TOML syntax, a missing key or a wrong type.
+    #[error("model manifest {path}: {error}")]
+    Parse {
+        /// File.
+        path: PathBuf,
+        /// The parser's error: it names the key and line, so it is the message.
+        error: toml::de::Error,
     },
     /// A model file named by the manifest is missing.
     #[error("model {path}: file not found (named by {manifest})")]
@@ -153,14 +162,14 @@ pub struct Manifest {
 impl Manifest {
     /// Reads `path` and checks its layout (not the files; see [`Self::verify_files`]).
     pub fn load(path: &Path) -> Result<Self, ManifestError> {
-        let bytes = std::fs::read(path).map_err(|e| ManifestError::Read {
+        let bytes = std::fs::read(path).map_err(|source| ManifestError::Read {
             path: path.to_owned(),
-            message: e.to_string(),
+            source,
         })?;
         let text = String::from_utf8_lossy(&bytes);
-        let mut m: Manifest = toml::from_str(&text).map_err(|e| ManifestError::Read {
+        let mut m: Manifest = toml::from_str(&text).map_err(|error| ManifestError::Parse {
             path: path.to_owned(),
-            message: e.to_string(),
+            error,
         })?;
         m.path = path.to_owned();
         let digest = Sha256::digest(&bytes);

@@ -160,14 +160,7 @@ pub fn preprocess_depth(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn good() -> (FrameHeader, usize) {
-        let l = nav_ipc::FrameLayout::new(405, 281, 203, 141).unwrap();
-        (
-            l.header(3, 1000, [1278.0, 1278.0, 202.0, 140.0], 0),
-            l.payload_len as usize,
-        )
-    }
+    use crate::frame::tests::good;
 
     #[test]
     fn pixel_content_faults() {

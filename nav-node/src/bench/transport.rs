@@ -15,8 +15,8 @@ use crate::sys::monotonic_ns;
 /// subscriber (`poll` true: the shared-memory hand-off alone, for the budget; the node never
 /// spins).
 pub fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Total> {
-    fn fail(what: &str, e: impl std::fmt::Debug) -> anyhow::Error {
-        anyhow::anyhow!("transport bench: {what} on `{NAV_FRAMES_SERVICE}`: {e:?}")
+    fn fail(what: &str, e: impl std::error::Error + Send + Sync + 'static) -> anyhow::Error {
+        anyhow::Error::new(e).context(format!("transport bench: {what} on `{NAV_FRAMES_SERVICE}`"))
     }
     // the sender paces one frame per 2 ms; the receiver waits that long and 10 s more
     const GAP: Duration = Duration::from_millis(2);

@@ -52,16 +52,13 @@ fn run() -> anyhow::Result<()> {
     let a = args()?;
     let node = IpcConfig::with_prefix(a.prefix.clone()).node("frame-probe")?;
     let frames = nav_ipc::frames(&node)?;
-    let sub = frames
-        .subscriber_builder()
-        .create()
-        .map_err(|e| anyhow::anyhow!("subscriber: {e:?}"))?;
+    let sub = frames.subscriber_builder().create().context("subscriber")?;
     let listener = nav_ipc::listener(&node, NAV_FRAMES_SERVICE)?;
     let (pose_pub, pose_notifier) = if a.echo {
         let p = nav_ipc::pose(&node)?
             .publisher_builder()
             .create()
-            .map_err(|e| anyhow::anyhow!("pose publisher: {e:?}"))?;
+            .context("pose publisher")?;
         (Some(p), Some(nav_ipc::notifier(&node, NAV_POSE_SERVICE)?))
     } else {
         (None, None)
@@ -74,10 +71,7 @@ fn run() -> anyhow::Result<()> {
         if Instant::now() > deadline {
             bail!("timed out after {got} of {} frames", a.frames);
         }
-        let Some(sample) = sub
-            .receive()
-            .map_err(|e| anyhow::anyhow!("receive: {e:?}"))?
-        else {
+        let Some(sample) = sub.receive().context("receive")? else {
             let _ = listener.timed_wait(|_| {}, Duration::from_millis(50));
             continue;
         };
@@ -112,10 +106,8 @@ fn run() -> anyhow::Result<()> {
                 t_ns: h.t_ns,
                 ..PoseEstimate::default()
             };
-            p.send_copy(pose)
-                .map_err(|e| anyhow::anyhow!("pose send: {e:?}"))?;
-            n.notify()
-                .map_err(|e| anyhow::anyhow!("pose notify: {e:?}"))?;
+            p.send_copy(pose).context("pose send")?;
+            n.notify().context("pose notify")?;
         }
     }
     println!("done {got}");
