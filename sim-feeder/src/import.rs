@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::camera::{CameraModel, Intrinsics};
+use crate::camera::{CameraModel, DEFAULT_HFOV_DEG, Intrinsics};
 use crate::progress::Progress;
 use crate::recording::{RecordingError, RecordingInfo, RecordingWriter};
 use crate::trajectory::{
@@ -178,7 +178,7 @@ fn read_camera(
     };
     let (w32, h32, dw32, dh32) = (w as u32, h as u32, dw as u32, dh as u32);
     if !path.exists() {
-        return CameraModel::from_fov(w32, h32, dw32, dh32, 18.0)
+        return CameraModel::from_fov(w32, h32, dw32, dh32, DEFAULT_HFOV_DEG)
             .map_err(|e| cam_err(e.to_string()));
     }
     let text = std::fs::read_to_string(&path).map_err(|e| file_err(&path, e))?;

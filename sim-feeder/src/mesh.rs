@@ -290,7 +290,8 @@ impl Mesh {
         }
     }
 
-    /// Largest distance of a vertex from the target origin, m.
+    /// Largest distance of a vertex from the target origin, m (the tests check sizes with it).
+    #[cfg(test)]
     pub fn bounding_radius(&self) -> f64 {
         self.triangles
             .iter()

@@ -5,7 +5,7 @@ pub use nav_recording::pose::*;
 
 /// Attitude of the operating envelope (DESIGN §9): R = Ry(α)·Rx(β)·Rz(γ), elementary rotations
 /// about the camera axes, angles in radians.
-pub fn envelope_attitude(alpha: f64, beta: f64, gamma: f64) -> Rotation3<f64> {
+pub(crate) fn envelope_attitude(alpha: f64, beta: f64, gamma: f64) -> Rotation3<f64> {
     let ry = Rotation3::from_axis_angle(&Vector3::y_axis(), alpha);
     let rx = Rotation3::from_axis_angle(&Vector3::x_axis(), beta);
     let rz = Rotation3::from_axis_angle(&Vector3::z_axis(), gamma);

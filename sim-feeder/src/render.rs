@@ -5,7 +5,7 @@
 //!    pixel, the nearest triangle and its perspective-correct barycentric coordinates (so the
 //!    surface point, normal and texture are exact, not screen-space interpolations);
 //! 2. shading: Lambert + Blinn–Phong from the sun, a small ambient term, the material's texture;
-//!    background pixels take black or the Earth ([`crate::background`]);
+//!    background pixels take black or the Earth (the `background` module);
 //! 3. optics and sensor: optional Gaussian blur, then shot + read noise in electrons, a 12-bit
 //!    ADC and a gamma curve to 8 bits;
 //! 4. depth: the same geometry rasterised at the depth resolution; the true range along +Z gets
@@ -28,7 +28,7 @@ use crate::texture::pattern_gain;
 
 /// Sun and fill light.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Lighting {
+pub(crate) struct Lighting {
     /// Unit vector towards the sun, camera frame.
     pub sun_dir: Vector3<f64>,
     /// Sun irradiance; 1.0 puts a white face at normal incidence near full scale.
@@ -39,7 +39,7 @@ pub struct Lighting {
 
 /// Optics and image sensor.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SensorModel {
+pub(crate) struct SensorModel {
     /// Add shot and read noise.
     pub noise: bool,
     /// Electrons at full scale.
@@ -63,7 +63,7 @@ impl Default for SensorModel {
 
 /// Plenoptic-like depth error.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DepthModel {
+pub(crate) struct DepthModel {
     /// Add range noise.
     pub noise: bool,
     /// σ of the range error per squared metre: σ(z) = k · z² (m).
@@ -92,19 +92,19 @@ impl Default for DepthModel {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene {
     /// Target model (shared: scenes are cloned per worker thread).
-    pub mesh: std::sync::Arc<Mesh>,
+    pub(crate) mesh: std::sync::Arc<Mesh>,
     /// Camera.
     pub camera: CameraModel,
     /// Light.
-    pub lighting: Lighting,
+    pub(crate) lighting: Lighting,
     /// What is behind the target.
-    pub background: Background,
+    pub(crate) background: Background,
     /// Image sensor.
-    pub sensor: SensorModel,
+    pub(crate) sensor: SensorModel,
     /// Depth error model.
-    pub depth: DepthModel,
+    pub(crate) depth: DepthModel,
     /// Seed of the sensor noise.
-    pub seed: u64,
+    pub(crate) seed: u64,
 }
 
 const NO_TRI: u32 = u32::MAX;
@@ -249,11 +249,6 @@ impl Renderer {
                 .map(|i| ((i as f32 / 4095.0).powf(1.0 / 2.2) * 255.0).round() as u8)
                 .collect(),
         }
-    }
-
-    /// The camera this renderer was built for.
-    pub fn camera(&self) -> &CameraModel {
-        &self.camera
     }
 
     /// Renders `scene` at `pose` and time `t_s` as frame `frame_index` (which seeds the noise).

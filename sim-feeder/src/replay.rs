@@ -14,23 +14,28 @@
 use std::mem::MaybeUninit;
 use std::time::{Duration, Instant};
 
-pub use nav_recording::source::{
-    FrameSource, FrameStamp, PlaneBuf, RecordingSource, SourceError, check_planes, frame_layout,
-    next_owned_frame,
-};
+pub use nav_recording::source::RecordingSource;
 
 use iceoryx2::port::BackpressureAction;
 use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
-use nav_ipc::{IpcConfig, IpcError};
-use nav_msgs::{NAV_FRAME_FLAG_SIMULATED, NAV_FRAMES_SERVICE, NAV_POSE_SERVICE};
+use iceoryx2::sample_mut::SampleMut;
+use nav_ipc::{FrameLayout, IpcConfig, IpcError};
+use nav_msgs::{FrameHeader, NAV_FRAME_FLAG_SIMULATED, NAV_FRAMES_SERVICE, NAV_POSE_SERVICE};
+use nav_recording::source::{
+    FrameSource, FrameStamp, PlaneBuf, SourceError, check_planes, frame_layout,
+};
+use serde::Serialize;
 
 use crate::progress::Progress;
 use crate::recording::RecordingError;
-use crate::stats::{Percentiles, percentiles};
+use crate::score::Percentiles;
 
 /// How frames are paced.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Pace {
     /// Frame timestamps drive the schedule.
@@ -72,7 +77,7 @@ impl Default for ReplayOptions {
 }
 
 /// What a replay did.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ReplaySummary {
     /// Pacing used.
     pub pace: Pace,
@@ -161,7 +166,7 @@ pub enum ReplayError {
 
 /// What a lockstep replay tells its caller and asks of it while it runs (the HIL harness
 /// collects the poses and watches the node process).
-pub trait ReplayHooks {
+pub(crate) trait ReplayHooks {
     /// A pose answering a frame arrived.
     fn on_pose(&mut self, _pose: &nav_msgs::PoseEstimate) {}
     /// Called while waiting for a pose; an error ends the replay with it (e.g. the node died).
@@ -171,7 +176,7 @@ pub trait ReplayHooks {
 }
 
 /// No hooks.
-pub struct NoHooks;
+struct NoHooks;
 
 impl ReplayHooks for NoHooks {}
 
@@ -184,165 +189,255 @@ pub fn replay(
 }
 
 /// [`replay`] with hooks.
-pub fn replay_with(
+pub(crate) fn replay_with(
     source: &mut dyn FrameSource,
     opts: &ReplayOptions,
     hooks: &mut dyn ReplayHooks,
 ) -> Result<ReplaySummary, ReplayError> {
     let (layout, intrinsics) = frame_layout(&source.camera())?;
-    let node = opts.ipc.node("sim-feeder")?;
-    let frames_service = nav_ipc::frames(&node)?;
-    let timeout = opts.pose_timeout;
-    let mut builder = frames_service
-        .publisher_builder()
-        .initial_max_slice_len(layout.payload_len as usize)
-        .allocation_strategy(AllocationStrategy::Static);
-    builder = match opts.pace {
-        Pace::Realtime => builder.backpressure_strategy(BackpressureStrategy::DiscardData),
-        Pace::Max | Pace::Lockstep => builder
-            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-            .set_backpressure_handler(move |info: &iceoryx2::port::BackpressureInfo| {
-                if info.elapsed_time > timeout {
-                    BackpressureAction::DiscardDataAndFail
-                } else {
-                    BackpressureAction::Retry
-                }
-            }),
-    };
-    let publisher = builder
-        .create()
-        .map_err(nav_ipc::port_err(NAV_FRAMES_SERVICE, "publisher"))?;
-    let notifier = nav_ipc::notifier(&node, NAV_FRAMES_SERVICE)?;
-    let lockstep = match opts.pace {
-        Pace::Lockstep => {
-            let sub = nav_ipc::pose(&node)?
-                .subscriber_builder()
-                .create()
-                .map_err(nav_ipc::port_err(NAV_POSE_SERVICE, "subscriber"))?;
-            // history of an earlier run is not an answer to this one
-            while let Ok(Some(_)) = sub.receive() {}
-            Some((sub, nav_ipc::listener(&node, NAV_POSE_SERVICE)?))
-        }
-        _ => None,
-    };
-
-    if !opts.wait_for_subscriber.is_zero() {
-        let start = Instant::now();
-        while frames_service.dynamic_config().number_of_subscribers() == 0 {
-            if start.elapsed() > opts.wait_for_subscriber {
-                return Err(ReplayError::NoSubscriber {
-                    waited_s: start.elapsed().as_secs_f64(),
-                });
-            }
-            if node.wait(Duration::from_millis(10)).is_err() {
-                return Ok(empty_summary(opts.pace, true));
-            }
-        }
+    let ports = Ports::open(opts, layout.payload_len as usize)?;
+    if !ports.await_subscriber(opts.wait_for_subscriber)? {
+        return Ok(empty_summary(opts.pace, true));
     }
-
     let total = opts
         .max_frames
         .map_or(source.len(), |m| m.min(source.len()));
     let mut progress = Progress::new("replay", total, opts.quiet);
-    let mut jitter = Vec::new();
-    let mut round_trip = Vec::new();
-    let (mut sent, mut undelivered, mut interrupted) = (0u64, 0u64, false);
-    let mut schedule: Option<(Instant, u64)> = None;
-    let mut first_send = None;
-    let mut last_send = Instant::now();
-    let (rgb_len, depth_off, depth_len) = (
-        layout.rgb.byte_len() as usize,
-        layout.depth.offset as usize,
-        layout.depth.byte_len() as usize,
-    );
-    while sent < total {
-        if node.wait(Duration::ZERO).is_err() {
-            interrupted = true;
+    let mut tally = Tally::new(opts.pace);
+    while tally.sent < total {
+        if ports.node.wait(Duration::ZERO).is_err() {
+            tally.interrupted = true;
             break;
         }
-        let mut sample = publisher
-            .loan_slice_uninit(layout.payload_len as usize)
-            .map_err(|e| ReplayError::Loan {
-                seq: sent,
-                bytes: layout.payload_len,
-                source: e.into(),
-            })?;
-        let payload = sample.payload_mut();
-        let (rgb_part, rest) = payload.split_at_mut(rgb_len);
-        let (pad, rest) = rest.split_at_mut(depth_off - rgb_len);
-        let (depth_part, tail) = rest.split_at_mut(depth_len);
-        let (mut rgb, mut depth) = (PlaneBuf::new(rgb_part), PlaneBuf::new(depth_part));
-        let Some(stamp) = source.write_next(&mut rgb, &mut depth) else {
+        let Some((sample, stamp)) =
+            fill_sample(&ports.publisher, &layout, intrinsics, tally.sent, source)?
+        else {
             break;
         };
-        let stamp = stamp?;
-        // `finish` initialises what the source left; a short write is an error all the same
-        check_planes(
-            stamp.seq,
-            (rgb.finish(), rgb_len),
-            (depth.finish(), depth_len),
-        )?;
-        pad.fill(MaybeUninit::new(0));
-        tail.fill(MaybeUninit::new(0));
-        *sample.user_header_mut() =
-            layout.header(stamp.seq, stamp.t_ns, intrinsics, NAV_FRAME_FLAG_SIMULATED);
-        // SAFETY: every byte of the payload is initialised: the planes by `PlaneBuf::finish`
-        // (which zeroes whatever the source did not write), the padding just above.
-        #[allow(unsafe_code)]
-        let sample = unsafe { sample.assume_init() };
-
-        if opts.pace == Pace::Realtime {
-            let (t0_instant, t0_ns) = *schedule.get_or_insert((Instant::now(), stamp.t_ns));
-            let due = t0_instant + Duration::from_nanos(stamp.t_ns.saturating_sub(t0_ns));
-            sleep_until(due);
-            let delivered = sample.send().map_err(|e| ReplayError::Send {
-                seq: stamp.seq,
-                source: e.into(),
-            })?;
-            jitter.push(Instant::now().saturating_duration_since(due).as_secs_f64() * 1e6);
-            if delivered == 0 {
-                undelivered += 1;
-            }
-        } else {
-            sample.send().map_err(|e| ReplayError::Send {
-                seq: stamp.seq,
-                source: e.into(),
-            })?;
-        }
-        let sent_at = Instant::now();
-        first_send.get_or_insert(sent_at);
-        last_send = sent_at;
+        let sent_at = tally.send(sample, stamp)?;
         // a failed notify only costs the node a wake-up; frames are still in its buffer
-        let _ = notifier.notify();
-        sent += 1;
+        let _ = ports.notifier.notify();
         progress.inc(1);
-
-        if let Some((sub, listener)) = &lockstep {
-            match wait_for_pose(&node, sub, listener, stamp, timeout, hooks)? {
-                true => round_trip.push(sent_at.elapsed().as_secs_f64() * 1e6),
+        if let Some((sub, listener)) = &ports.lockstep {
+            match wait_for_pose(&ports.node, sub, listener, stamp, opts.pose_timeout, hooks)? {
+                true => tally.round_trip.push(sent_at.elapsed().as_secs_f64() * 1e6),
                 false => {
-                    interrupted = true;
+                    tally.interrupted = true;
                     break;
                 }
             }
         }
     }
     progress.finish();
-    let elapsed_s = first_send.map_or(0.0, |f| (last_send - f).as_secs_f64());
-    Ok(ReplaySummary {
-        pace: opts.pace,
-        frames: sent,
-        undelivered,
-        elapsed_s,
-        rate_hz: if elapsed_s > 0.0 {
-            (sent.saturating_sub(1)) as f64 / elapsed_s
+    Ok(tally.summary())
+}
+
+/// The publisher of frames: the header in the user header, the planes in the payload.
+type FramePublisher = Publisher<nav_ipc::Ipc, [u8], FrameHeader>;
+
+/// A frame written into shared memory, ready to send.
+type FrameSample = SampleMut<nav_ipc::Ipc, [u8], FrameHeader>;
+
+/// The ports of a replay. Fields drop in order, the node last.
+struct Ports {
+    /// Lockstep: the pose subscriber and the listener its notifications wake.
+    lockstep: Option<(nav_ipc::PoseSubscriber, Listener<nav_ipc::Ipc>)>,
+    notifier: Notifier<nav_ipc::Ipc>,
+    publisher: FramePublisher,
+    frames_service: nav_ipc::FramesService,
+    node: Node<nav_ipc::Ipc>,
+}
+
+impl Ports {
+    /// Opens the frames publisher (backpressure after the pacing), its notifier and, in
+    /// lockstep, the pose subscriber.
+    fn open(opts: &ReplayOptions, payload_len: usize) -> Result<Self, ReplayError> {
+        let node = opts.ipc.node("sim-feeder")?;
+        let frames_service = nav_ipc::frames(&node)?;
+        let timeout = opts.pose_timeout;
+        let mut builder = frames_service
+            .publisher_builder()
+            .initial_max_slice_len(payload_len)
+            .allocation_strategy(AllocationStrategy::Static);
+        builder = match opts.pace {
+            Pace::Realtime => builder.backpressure_strategy(BackpressureStrategy::DiscardData),
+            Pace::Max | Pace::Lockstep => builder
+                .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                .set_backpressure_handler(move |info: &iceoryx2::port::BackpressureInfo| {
+                    if info.elapsed_time > timeout {
+                        BackpressureAction::DiscardDataAndFail
+                    } else {
+                        BackpressureAction::Retry
+                    }
+                }),
+        };
+        let publisher = builder
+            .create()
+            .map_err(nav_ipc::port_err(NAV_FRAMES_SERVICE, "publisher"))?;
+        let notifier = nav_ipc::notifier(&node, NAV_FRAMES_SERVICE)?;
+        let lockstep = match opts.pace {
+            Pace::Lockstep => {
+                let sub = nav_ipc::pose(&node)?
+                    .subscriber_builder()
+                    .create()
+                    .map_err(nav_ipc::port_err(NAV_POSE_SERVICE, "subscriber"))?;
+                // history of an earlier run is not an answer to this one
+                while let Ok(Some(_)) = sub.receive() {}
+                Some((sub, nav_ipc::listener(&node, NAV_POSE_SERVICE)?))
+            }
+            _ => None,
+        };
+        Ok(Self {
+            lockstep,
+            notifier,
+            publisher,
+            frames_service,
+            node,
+        })
+    }
+
+    /// Waits up to `wait` (zero: not at all) for a first subscriber; `Ok(false)` when a signal
+    /// came first.
+    fn await_subscriber(&self, wait: Duration) -> Result<bool, ReplayError> {
+        if wait.is_zero() {
+            return Ok(true);
+        }
+        let start = Instant::now();
+        while self.frames_service.dynamic_config().number_of_subscribers() == 0 {
+            if start.elapsed() > wait {
+                return Err(ReplayError::NoSubscriber {
+                    waited_s: start.elapsed().as_secs_f64(),
+                });
+            }
+            if self.node.wait(Duration::from_millis(10)).is_err() {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+}
+
+/// Loans a sample for frame `seq` and has `source` write the next frame into it, in place;
+/// `None` when the source has no more frames.
+fn fill_sample(
+    publisher: &FramePublisher,
+    layout: &FrameLayout,
+    intrinsics: [f32; 4],
+    seq: u64,
+    source: &mut dyn FrameSource,
+) -> Result<Option<(FrameSample, FrameStamp)>, ReplayError> {
+    let (rgb_len, depth_off, depth_len) = (
+        layout.rgb.byte_len() as usize,
+        layout.depth.offset as usize,
+        layout.depth.byte_len() as usize,
+    );
+    let mut sample = publisher
+        .loan_slice_uninit(layout.payload_len as usize)
+        .map_err(|e| ReplayError::Loan {
+            seq,
+            bytes: layout.payload_len,
+            source: e.into(),
+        })?;
+    let payload = sample.payload_mut();
+    let (rgb_part, rest) = payload.split_at_mut(rgb_len);
+    let (pad, rest) = rest.split_at_mut(depth_off - rgb_len);
+    let (depth_part, tail) = rest.split_at_mut(depth_len);
+    let (mut rgb, mut depth) = (PlaneBuf::new(rgb_part), PlaneBuf::new(depth_part));
+    let Some(stamp) = source.write_next(&mut rgb, &mut depth) else {
+        return Ok(None);
+    };
+    let stamp = stamp?;
+    // `finish` initialises what the source left; a short write is an error all the same
+    check_planes(
+        stamp.seq,
+        (rgb.finish(), rgb_len),
+        (depth.finish(), depth_len),
+    )?;
+    pad.fill(MaybeUninit::new(0));
+    tail.fill(MaybeUninit::new(0));
+    *sample.user_header_mut() =
+        layout.header(stamp.seq, stamp.t_ns, intrinsics, NAV_FRAME_FLAG_SIMULATED);
+    // SAFETY: every byte of the payload is initialised: the planes by `PlaneBuf::finish`
+    // (which zeroes whatever the source did not write), the padding just above.
+    #[allow(unsafe_code)]
+    let sample = unsafe { sample.assume_init() };
+    Ok(Some((sample, stamp)))
+}
+
+/// What the send loop counts and measures.
+struct Tally {
+    pace: Pace,
+    sent: u64,
+    undelivered: u64,
+    interrupted: bool,
+    jitter: Vec<f64>,
+    round_trip: Vec<f64>,
+    /// Realtime: the first frame's send time and exposure time.
+    schedule: Option<(Instant, u64)>,
+    first_send: Option<Instant>,
+    last_send: Instant,
+}
+
+impl Tally {
+    fn new(pace: Pace) -> Self {
+        Self {
+            pace,
+            sent: 0,
+            undelivered: 0,
+            interrupted: false,
+            jitter: Vec::new(),
+            round_trip: Vec::new(),
+            schedule: None,
+            first_send: None,
+            last_send: Instant::now(),
+        }
+    }
+
+    /// Sends `sample` (realtime: at its scheduled time, measuring the delay); returns when.
+    fn send(&mut self, sample: FrameSample, stamp: FrameStamp) -> Result<Instant, ReplayError> {
+        let send_err = |e: iceoryx2::port::SendError| ReplayError::Send {
+            seq: stamp.seq,
+            source: e.into(),
+        };
+        if self.pace == Pace::Realtime {
+            let (t0_instant, t0_ns) = *self.schedule.get_or_insert((Instant::now(), stamp.t_ns));
+            let due = t0_instant + Duration::from_nanos(stamp.t_ns.saturating_sub(t0_ns));
+            sleep_until(due);
+            let delivered = sample.send().map_err(send_err)?;
+            self.jitter
+                .push(Instant::now().saturating_duration_since(due).as_secs_f64() * 1e6);
+            if delivered == 0 {
+                self.undelivered += 1;
+            }
         } else {
-            0.0
-        },
-        jitter_us: percentiles(&mut jitter),
-        round_trip_us: percentiles(&mut round_trip),
-        interrupted,
-    })
+            sample.send().map_err(send_err)?;
+        }
+        let sent_at = Instant::now();
+        self.first_send.get_or_insert(sent_at);
+        self.last_send = sent_at;
+        self.sent += 1;
+        Ok(sent_at)
+    }
+
+    fn summary(mut self) -> ReplaySummary {
+        let elapsed_s = self
+            .first_send
+            .map_or(0.0, |f| (self.last_send - f).as_secs_f64());
+        ReplaySummary {
+            pace: self.pace,
+            frames: self.sent,
+            undelivered: self.undelivered,
+            elapsed_s,
+            rate_hz: if elapsed_s > 0.0 {
+                (self.sent.saturating_sub(1)) as f64 / elapsed_s
+            } else {
+                0.0
+            },
+            jitter_us: Percentiles::of(&mut self.jitter),
+            round_trip_us: Percentiles::of(&mut self.round_trip),
+            interrupted: self.interrupted,
+        }
+    }
 }
 
 fn empty_summary(pace: Pace, interrupted: bool) -> ReplaySummary {
@@ -379,8 +474,8 @@ fn sleep_until(due: Instant) {
 /// Waits for the pose answering `stamp`; `Ok(false)` when interrupted by a signal.
 fn wait_for_pose(
     node: &Node<nav_ipc::Ipc>,
-    sub: &iceoryx2::port::subscriber::Subscriber<nav_ipc::Ipc, nav_msgs::PoseEstimate, ()>,
-    listener: &iceoryx2::port::listener::Listener<nav_ipc::Ipc>,
+    sub: &nav_ipc::PoseSubscriber,
+    listener: &Listener<nav_ipc::Ipc>,
     stamp: FrameStamp,
     timeout: Duration,
     hooks: &mut dyn ReplayHooks,

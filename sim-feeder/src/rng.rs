@@ -51,19 +51,6 @@ impl Rng {
         lo + (hi - lo) * self.uniform()
     }
 
-    /// Uniform integer in [0, n).
-    #[inline]
-    pub fn below(&mut self, n: u64) -> u64 {
-        ((self.next_u64() as u128 * n as u128) >> 64) as u64
-    }
-
-    /// Standard normal (Box–Muller; for scene parameters, not per-pixel work).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.uniform(); // (0, 1]
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-
     /// A random unit vector, uniform on the sphere.
     pub fn unit_vector(&mut self) -> [f64; 3] {
         let z = self.range(-1.0, 1.0);
@@ -127,7 +114,6 @@ mod tests {
         for _ in 0..10_000 {
             let u = r.uniform();
             assert!((0.0..1.0).contains(&u));
-            assert!(r.below(5) < 5);
         }
     }
 }

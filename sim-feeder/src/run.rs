@@ -15,15 +15,15 @@ use crate::background::Background;
 use crate::camera::CameraModel;
 use crate::mesh::{Mesh, MeshError};
 use crate::progress::Progress;
+use crate::recording::source::{FrameSource, FrameStamp, PlaneBuf, SourceError};
 use crate::recording::{RecordingError, RecordingInfo, RecordingWriter};
 use crate::render::{DepthModel, Renderer, Scene, SensorModel};
-use crate::replay::{FrameSource, FrameStamp, PlaneBuf, SourceError};
 use crate::scenario::{self, DEFAULT_RATE_HZ, ScenarioKind, lighting_for};
 use crate::target;
 use crate::trajectory::{Trajectory, TrajectoryError};
 
 /// Default sun for a trajectory file without `--sun`: from behind the camera, upper left.
-pub const DEFAULT_SUN: [f64; 3] = [-0.4, -0.5, -0.77];
+pub(crate) const DEFAULT_SUN: [f64; 3] = [-0.4, -0.5, -0.77];
 
 /// Where the poses come from.
 #[derive(Debug, Clone)]
@@ -110,6 +110,153 @@ pub struct RenderRun {
     pub info: RecordingInfo,
 }
 
+/// The poses of a run and what its source chose for the scene.
+struct Poses {
+    trajectory: Trajectory,
+    background: Background,
+    sun: Vector3<f64>,
+    seed: u64,
+    /// Scenario name or trajectory file stem.
+    name: String,
+    /// `scenario` or `trajectory`.
+    kind: &'static str,
+    rate_hz: f64,
+}
+
+impl Poses {
+    /// A built-in scenario: its poses, background and sun.
+    fn scenario(
+        kind: ScenarioKind,
+        seed: u64,
+        frames: Option<usize>,
+        rate_hz: f64,
+    ) -> Result<Self, RunError> {
+        if !(rate_hz.is_finite() && rate_hz > 0.0) {
+            return Err(RunError::Rate(rate_hz));
+        }
+        let n = frames.unwrap_or(kind.default_frames());
+        if n == 0 {
+            return Err(RunError::NoFrames);
+        }
+        let s = scenario::build(kind, seed, n, rate_hz);
+        Ok(Self {
+            trajectory: s.trajectory,
+            background: s.background,
+            sun: s.lighting.sun_dir,
+            seed,
+            name: s.name,
+            kind: "scenario",
+            rate_hz,
+        })
+    }
+
+    /// A trajectory file (its first `frames` rows): black background, [`DEFAULT_SUN`], the rate
+    /// of its mean frame interval.
+    fn trajectory(path: &Path, frames: Option<usize>, seed: u64) -> Result<Self, RunError> {
+        let mut t = Trajectory::read_csv(path)?;
+        if let Some(n) = frames {
+            if n == 0 {
+                return Err(RunError::NoFrames);
+            }
+            t.samples.truncate(n);
+        }
+        let rate_hz = if t.len() > 1 {
+            (t.len() - 1) as f64 / (t.samples[t.len() - 1].t_s - t.samples[0].t_s)
+        } else {
+            DEFAULT_RATE_HZ
+        };
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        Ok(Self {
+            trajectory: t,
+            background: Background::Black,
+            sun: Vector3::from(DEFAULT_SUN).normalize(),
+            seed,
+            name,
+            kind: "trajectory",
+            rate_hz,
+        })
+    }
+
+    /// Puts the background asked for in place of the source's. An Earth where there was none
+    /// is drawn from the seed; a scenario then also gets a new sun, over the Earth's day side.
+    fn override_background(&mut self, choice: BackgroundChoice) {
+        let background = std::mem::replace(&mut self.background, Background::Black);
+        self.background = match (choice, background) {
+            (BackgroundChoice::Black, _) => Background::Black,
+            (BackgroundChoice::Earth, Background::Earth(e)) => Background::Earth(e),
+            (BackgroundChoice::Earth, Background::Black) => {
+                let mut rng = crate::rng::Rng::new(self.seed ^ 0xEA27);
+                let earth = Background::Earth(scenario::random_earth(&mut rng));
+                if self.kind == "scenario" {
+                    // the scenario's sun may be over the night side of this Earth
+                    self.sun = scenario::random_sun(&mut rng, &earth);
+                }
+                earth
+            }
+        };
+    }
+}
+
+/// The sun asked for (normalised), else `default`.
+fn sun_override(sun: Option<[f64; 3]>, default: Vector3<f64>) -> Result<Vector3<f64>, RunError> {
+    match sun {
+        None => Ok(default),
+        Some(s) => {
+            let v = Vector3::from(s);
+            if !(v.iter().all(|c| c.is_finite()) && v.norm() > 1e-9) {
+                return Err(RunError::Sun(s));
+            }
+            Ok(v.normalize())
+        }
+    }
+}
+
+/// The recording's metadata: the source, the scene and every sensor parameter, so that a
+/// recording says how it was made.
+fn recording_info(
+    poses: &Poses,
+    target: &str,
+    mesh_scale: f64,
+    sensor: &SensorModel,
+    depth: &DepthModel,
+) -> RecordingInfo {
+    let sun = poses.sun;
+    let mut info = RecordingInfo {
+        source: poses.kind.into(),
+        scenario: poses.name.clone(),
+        seed: poses.seed,
+        rate_hz: poses.rate_hz,
+        background: poses.background.name().into(),
+        sun_dir: [sun.x, sun.y, sun.z],
+        target: target.to_owned(),
+        extra: Default::default(),
+    };
+    for (k, v) in [
+        ("mesh_scale", mesh_scale.to_string()),
+        ("sensor_noise", sensor.noise.to_string()),
+        ("sensor_full_well_e", sensor.full_well_e.to_string()),
+        ("sensor_read_noise_e", sensor.read_noise_e.to_string()),
+        ("blur_sigma_px", sensor.blur_sigma_px.to_string()),
+        ("depth_noise", depth.noise.to_string()),
+        ("depth_sigma_per_m2", depth.sigma_per_m2.to_string()),
+        ("depth_holes", depth.holes.to_string()),
+    ] {
+        info.extra.insert(k.into(), v);
+    }
+    if let Background::Earth(e) = &poses.background {
+        info.extra.insert(
+            "earth_nadir".into(),
+            format!("{},{},{}", e.nadir.x, e.nadir.y, e.nadir.z),
+        );
+        info.extra
+            .insert("earth_altitude_km".into(), e.altitude_km.to_string());
+    }
+    info
+}
+
 impl RenderRun {
     /// Sets up a run from a pose source and overrides.
     pub fn new(source: &PoseSource, opts: &SceneOptions) -> Result<Self, RunError> {
@@ -118,86 +265,21 @@ impl RenderRun {
             Some((path, scale)) => (Mesh::load_obj(path, *scale)?, *scale),
             None => (target::mockup(), 1.0),
         };
-        let (trajectory, mut background, sun, seed, name, kind, rate_hz) = match source {
+        let mut poses = match source {
             PoseSource::Scenario {
                 kind,
                 seed,
                 frames,
                 rate_hz,
-            } => {
-                if !(rate_hz.is_finite() && *rate_hz > 0.0) {
-                    return Err(RunError::Rate(*rate_hz));
-                }
-                let n = frames.unwrap_or(kind.default_frames());
-                if n == 0 {
-                    return Err(RunError::NoFrames);
-                }
-                let s = scenario::build(*kind, *seed, n, *rate_hz);
-                let sun = s.lighting.sun_dir;
-                (
-                    s.trajectory,
-                    s.background,
-                    sun,
-                    *seed,
-                    s.name,
-                    "scenario",
-                    *rate_hz,
-                )
-            }
+            } => Poses::scenario(*kind, *seed, *frames, *rate_hz)?,
             PoseSource::Trajectory { path, frames, seed } => {
-                let mut t = Trajectory::read_csv(path)?;
-                if let Some(n) = frames {
-                    if *n == 0 {
-                        return Err(RunError::NoFrames);
-                    }
-                    t.samples.truncate(*n);
-                }
-                let rate = if t.len() > 1 {
-                    (t.len() - 1) as f64 / (t.samples[t.len() - 1].t_s - t.samples[0].t_s)
-                } else {
-                    DEFAULT_RATE_HZ
-                };
-                let name = path
-                    .file_stem()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default();
-                (
-                    t,
-                    Background::Black,
-                    Vector3::from(DEFAULT_SUN).normalize(),
-                    *seed,
-                    name,
-                    "trajectory",
-                    rate,
-                )
+                Poses::trajectory(path, *frames, *seed)?
             }
         };
-        let mut sun = sun;
         if let Some(choice) = opts.background {
-            background = match (choice, background) {
-                (BackgroundChoice::Black, _) => Background::Black,
-                (BackgroundChoice::Earth, Background::Earth(e)) => Background::Earth(e),
-                (BackgroundChoice::Earth, Background::Black) => {
-                    let mut rng = crate::rng::Rng::new(seed ^ 0xEA27);
-                    let earth = Background::Earth(scenario::random_earth(&mut rng));
-                    if kind == "scenario" {
-                        // the scenario's sun may be over the night side of this Earth
-                        sun = scenario::random_sun(&mut rng, &earth);
-                    }
-                    earth
-                }
-            };
+            poses.override_background(choice);
         }
-        let sun = match opts.sun {
-            None => sun,
-            Some(s) => {
-                let v = Vector3::from(s);
-                if !(v.iter().all(|c| c.is_finite()) && v.norm() > 1e-9) {
-                    return Err(RunError::Sun(s));
-                }
-                v.normalize()
-            }
-        };
+        poses.sun = sun_override(opts.sun, poses.sun)?;
         let mut sensor = SensorModel::default();
         let mut depth = DepthModel::default();
         sensor.blur_sigma_px = opts.blur_px.max(0.0);
@@ -205,48 +287,19 @@ impl RenderRun {
             sensor.noise = false;
             depth.noise = false;
         }
-        let mut info = RecordingInfo {
-            source: kind.into(),
-            scenario: name,
-            seed,
-            rate_hz,
-            background: background.name().into(),
-            sun_dir: [sun.x, sun.y, sun.z],
-            target: mesh.name.clone(),
-            extra: Default::default(),
-        };
-        for (k, v) in [
-            ("mesh_scale", mesh_scale.to_string()),
-            ("sensor_noise", sensor.noise.to_string()),
-            ("sensor_full_well_e", sensor.full_well_e.to_string()),
-            ("sensor_read_noise_e", sensor.read_noise_e.to_string()),
-            ("blur_sigma_px", sensor.blur_sigma_px.to_string()),
-            ("depth_noise", depth.noise.to_string()),
-            ("depth_sigma_per_m2", depth.sigma_per_m2.to_string()),
-            ("depth_holes", depth.holes.to_string()),
-        ] {
-            info.extra.insert(k.into(), v);
-        }
-        if let Background::Earth(e) = &background {
-            info.extra.insert(
-                "earth_nadir".into(),
-                format!("{},{},{}", e.nadir.x, e.nadir.y, e.nadir.z),
-            );
-            info.extra
-                .insert("earth_altitude_km".into(), e.altitude_km.to_string());
-        }
+        let info = recording_info(&poses, &mesh.name, mesh_scale, &sensor, &depth);
         let scene = Scene {
             mesh: Arc::new(mesh),
             camera,
-            lighting: lighting_for(sun, &background),
-            background,
+            lighting: lighting_for(poses.sun, &poses.background),
+            background: poses.background,
             sensor,
             depth,
-            seed,
+            seed: poses.seed,
         };
         Ok(Self {
             scene,
-            trajectory,
+            trajectory: poses.trajectory,
             info,
         })
     }

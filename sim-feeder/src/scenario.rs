@@ -19,21 +19,21 @@ use crate::rng::Rng;
 use crate::trajectory::{Trajectory, TrajectorySample};
 
 /// Nearest range of the envelope, m.
-pub const RANGE_MIN_M: f64 = 1.4;
+pub(crate) const RANGE_MIN_M: f64 = 1.4;
 /// Farthest range of the envelope, m.
-pub const RANGE_MAX_M: f64 = 2.6;
+pub(crate) const RANGE_MAX_M: f64 = 2.6;
 /// Largest |x| / z of the envelope.
-pub const LATERAL_X_MAX: f64 = 0.06;
+pub(crate) const LATERAL_X_MAX: f64 = 0.06;
 /// Largest |y| / z of the envelope.
-pub const LATERAL_Y_MAX: f64 = 0.04;
+pub(crate) const LATERAL_Y_MAX: f64 = 0.04;
 /// Largest |β|, |γ| of the envelope, degrees.
-pub const TILT_MAX_DEG: f64 = 15.0;
+pub(crate) const TILT_MAX_DEG: f64 = 15.0;
 /// Largest relative angular rate, deg/s.
-pub const RATE_MAX_DEG_S: f64 = 10.0;
+pub(crate) const RATE_MAX_DEG_S: f64 = 10.0;
 /// Largest relative speed, m/s.
-pub const SPEED_MAX_M_S: f64 = 0.1;
+pub(crate) const SPEED_MAX_M_S: f64 = 0.1;
 /// Smallest angle between the sun and the boresight, degrees (the sun stays out of view).
-pub const SUN_MIN_OFF_BORESIGHT_DEG: f64 = 25.0;
+pub(crate) const SUN_MIN_OFF_BORESIGHT_DEG: f64 = 25.0;
 /// Default frame rate, Hz.
 pub const DEFAULT_RATE_HZ: f64 = 10.0;
 
@@ -54,7 +54,7 @@ pub enum ScenarioKind {
 
 impl ScenarioKind {
     /// All scenarios, in a fixed order.
-    pub const ALL: [ScenarioKind; 5] = [
+    pub(crate) const ALL: [ScenarioKind; 5] = [
         ScenarioKind::Approach,
         ScenarioKind::ApproachEarth,
         ScenarioKind::Tumble,
@@ -74,25 +74,21 @@ impl ScenarioKind {
     }
 
     /// Looks a scenario up by name.
-    pub fn from_name(name: &str) -> Option<Self> {
+    pub(crate) fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|k| k.name() == name)
     }
 
     /// Frames rendered when `--frames` is not given.
-    pub fn default_frames(self) -> usize {
+    pub(crate) fn default_frames(self) -> usize {
         200
     }
 }
 
 /// A rendered-to-be run: poses over time, background and light.
 #[derive(Debug, Clone)]
-pub struct Scenario {
+pub(crate) struct Scenario {
     /// Scenario name.
     pub name: String,
-    /// Seed it was drawn from.
-    pub seed: u64,
-    /// Frame rate, Hz.
-    pub rate_hz: f64,
     /// Poses.
     pub trajectory: Trajectory,
     /// Background.
@@ -104,7 +100,7 @@ pub struct Scenario {
 /// A sun direction (camera frame, towards the sun) outside the field of view, uniform over the
 /// rest of the sphere; with the Earth behind the target, also over its day side (sun elevation
 /// above the ground below the orbit at least 12°), so that the Earth is seen, not night.
-pub fn random_sun(rng: &mut Rng, background: &Background) -> Vector3<f64> {
+pub(crate) fn random_sun(rng: &mut Rng, background: &Background) -> Vector3<f64> {
     let min_cos = SUN_MIN_OFF_BORESIGHT_DEG.to_radians().cos();
     loop {
         let v = Vector3::from(rng.unit_vector());
@@ -119,7 +115,7 @@ pub fn random_sun(rng: &mut Rng, background: &Background) -> Vector3<f64> {
 }
 
 /// Default lighting for a sun direction and background: Earth-shine adds fill light.
-pub fn lighting_for(sun_dir: Vector3<f64>, background: &Background) -> Lighting {
+pub(crate) fn lighting_for(sun_dir: Vector3<f64>, background: &Background) -> Lighting {
     Lighting {
         sun_dir: sun_dir.normalize(),
         irradiance: 1.0,
@@ -131,7 +127,7 @@ pub fn lighting_for(sun_dir: Vector3<f64>, background: &Background) -> Lighting 
 }
 
 /// A random Earth view: from full-disc views to the limb crossing the image.
-pub fn random_earth(rng: &mut Rng) -> EarthView {
+pub(crate) fn random_earth(rng: &mut Rng) -> EarthView {
     EarthView::new(
         rng.range(35.0, 74.0),
         rng.range(0.0, 360.0),
@@ -165,7 +161,7 @@ impl Wave {
 }
 
 /// Draws scenario `kind` from `seed` with `frames` frames at `rate_hz`.
-pub fn build(kind: ScenarioKind, seed: u64, frames: usize, rate_hz: f64) -> Scenario {
+pub(crate) fn build(kind: ScenarioKind, seed: u64, frames: usize, rate_hz: f64) -> Scenario {
     let mut rng = Rng::new(seed ^ (kind as u64).wrapping_mul(0xA076_1D64_78BD_642F));
     let duration = frames.saturating_sub(1) as f64 / rate_hz;
     let deg = f64::to_radians;
@@ -250,8 +246,6 @@ pub fn build(kind: ScenarioKind, seed: u64, frames: usize, rate_hz: f64) -> Scen
         .collect();
     Scenario {
         name: kind.name().to_owned(),
-        seed,
-        rate_hz,
         trajectory: Trajectory { samples },
         lighting: lighting_for(sun, &background),
         background,
@@ -259,7 +253,7 @@ pub fn build(kind: ScenarioKind, seed: u64, frames: usize, rate_hz: f64) -> Scen
 }
 
 /// Attitude angles (α, β, γ) of R = Ry(α)·Rx(β)·Rz(γ), α in [0, 2π).
-pub fn envelope_angles(r: &nalgebra::Rotation3<f64>) -> (f64, f64, f64) {
+pub(crate) fn envelope_angles(r: &nalgebra::Rotation3<f64>) -> (f64, f64, f64) {
     // R = Ry Rx Rz: m12 = −sin β; m02 / m22 = tan α; m10 / m11 = tan γ
     let m = r.matrix();
     let beta = (-m[(1, 2)]).clamp(-1.0, 1.0).asin();

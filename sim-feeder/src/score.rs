@@ -4,21 +4,26 @@
 //! Per frame: e_t = ‖t − t*‖ / ‖t*‖ (normalised translation error) and e_q = the angle between
 //! the estimated and true rotations (rad; the sign of a quaternion does not matter). Scores:
 //! SPEED = mean(e_q + e_t); SPEED+ = mean(e_q⁺ + e_t⁺), where an error below its threshold
-//! counts as zero (defaults 0.002173 and 0.169°); translation RMSE; per-axis drift as the
-//! root-sum-square of the errors along each axis (CaDNET Table IV); orientation error mean / p95
-//! / max; errors binned by range; counts per mode; reject and recompute rates; latency.
-//! Pose scores are over valid frames only, with their count.
+//! counts as zero (defaults 0.002173 and 0.169°, [`DEFAULT_SPEEDPLUS_E_T`] and
+//! [`DEFAULT_SPEEDPLUS_E_Q_DEG`]); translation RMSE; per-axis drift as the root-sum-square of
+//! the errors along each axis (CaDNET Table IV); orientation error mean / p95 / max; errors
+//! binned by range; counts per mode; reject and recompute rates; latency p50 / p99 / max.
+//! Pose scores are over valid frames only, with their count. Percentiles are nearest rank, from
+//! `nav-stats`.
 
-use std::io::Write;
 use std::path::Path;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::Serialize;
 
-use crate::stats::percentile_sorted;
+/// Default SPEED+ translation threshold: a normalised e_t below it counts as zero.
+pub const DEFAULT_SPEEDPLUS_E_T: f64 = 0.002173;
+
+/// Default SPEED+ orientation threshold, degrees: an e_q below it counts as zero.
+pub const DEFAULT_SPEEDPLUS_E_Q_DEG: f64 = 0.169;
 
 /// Columns of `poses.csv` (DESIGN §11).
-pub const POSES_COLUMNS: [&str; 19] = [
+pub(crate) const POSES_COLUMNS: [&str; 19] = [
     "seq",
     "t_ns",
     "mode",
@@ -41,7 +46,7 @@ pub const POSES_COLUMNS: [&str; 19] = [
 ];
 
 /// Mode names as written in `poses.csv`, indexed by `NAV_MODE_*`.
-pub const MODE_NAMES: [&str; 4] = ["ACQUIRING", "TRACKING", "COASTING", "LOST"];
+pub(crate) const MODE_NAMES: [&str; 4] = ["ACQUIRING", "TRACKING", "COASTING", "LOST"];
 
 /// One frame: the node's pose and the truth.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -82,21 +87,33 @@ pub struct SpeedPlus {
 impl Default for SpeedPlus {
     fn default() -> Self {
         Self {
-            e_t: 0.002173,
-            e_q_deg: 0.169,
+            e_t: DEFAULT_SPEEDPLUS_E_T,
+            e_q_deg: DEFAULT_SPEEDPLUS_E_Q_DEG,
         }
     }
 }
 
-/// Latency percentiles, µs.
+/// p50, p99 and maximum of a sample, in the sample's unit: the latency in `metrics.json`, the
+/// jitter and round trip of a replay. Nearest rank ([`nav_stats`]), so each is a measured value.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
-pub struct Latency {
+pub struct Percentiles {
     /// Median.
     pub p50: f64,
     /// 99th percentile.
     pub p99: f64,
     /// Maximum.
     pub max: f64,
+}
+
+impl Percentiles {
+    /// The percentiles of `samples` (sorted in place); `None` when empty.
+    pub(crate) fn of(samples: &mut [f64]) -> Option<Self> {
+        nav_stats::Summary::of(samples).map(|s| Self {
+            p50: s.p50,
+            p99: s.p99,
+            max: s.max,
+        })
+    }
 }
 
 /// Errors of the valid frames in one range bin.
@@ -142,7 +159,7 @@ pub struct Metrics {
     /// Frames over the node's deadline (from its health; 0 when not known).
     pub deadline_misses: u64,
     /// Latency, µs.
-    pub latency_us: Latency,
+    pub latency_us: Percentiles,
     /// Largest orientation error, degrees.
     pub e_q_max_deg: f64,
     /// Fraction of frames flagged valid.
@@ -160,7 +177,7 @@ pub struct Metrics {
 }
 
 /// e_t and e_q (rad) of one record.
-pub fn errors(r: &FrameRecord) -> (f64, f64) {
+pub(crate) fn errors(r: &FrameRecord) -> (f64, f64) {
     let dt = Vector3::from(r.est_t) - Vector3::from(r.true_t);
     let e_t = dt.norm() / Vector3::from(r.true_t).norm();
     let q = |v: [f64; 4]| UnitQuaternion::from_quaternion(Quaternion::new(v[0], v[1], v[2], v[3]));
@@ -203,7 +220,6 @@ pub fn score(records: &[FrameRecord], plus: SpeedPlus, bin_m: f64) -> Metrics {
     let mut eq_sorted = eq.clone();
     eq_sorted.sort_by(f64::total_cmp);
     let mut lat: Vec<f64> = records.iter().map(|r| r.latency_us as f64).collect();
-    lat.sort_by(f64::total_cmp);
     let n = records.len().max(1) as f64;
     let mut modes = [0u64; 4];
     for r in records {
@@ -245,7 +261,7 @@ pub fn score(records: &[FrameRecord], plus: SpeedPlus, bin_m: f64) -> Metrics {
         e_q_p95_deg: if eq_sorted.is_empty() {
             0.0
         } else {
-            percentile_sorted(&eq_sorted, 0.95).to_degrees()
+            nav_stats::percentile_sorted(&eq_sorted, 0.95).to_degrees()
         },
         rmse_m: if valid.is_empty() {
             0.0
@@ -256,15 +272,7 @@ pub fn score(records: &[FrameRecord], plus: SpeedPlus, bin_m: f64) -> Metrics {
         rejects,
         recomputes,
         deadline_misses: 0,
-        latency_us: if lat.is_empty() {
-            Latency::default()
-        } else {
-            Latency {
-                p50: percentile_sorted(&lat, 0.5),
-                p99: percentile_sorted(&lat, 0.99),
-                max: lat[lat.len() - 1],
-            }
-        },
+        latency_us: Percentiles::of(&mut lat).unwrap_or_default(),
         e_q_max_deg: eq_sorted.last().copied().unwrap_or(0.0).to_degrees(),
         valid_fraction: valid.len() as f64 / n,
         reject_rate: rejects as f64 / n,
@@ -275,28 +283,41 @@ pub fn score(records: &[FrameRecord], plus: SpeedPlus, bin_m: f64) -> Metrics {
     }
 }
 
-/// Writes `poses.csv`.
-pub fn write_poses_csv(path: &Path, records: &[FrameRecord]) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(w, "{}", POSES_COLUMNS.join(","))?;
+/// Writes `poses.csv`: the header, then a row per record, every number as Rust displays it
+/// (shortest form that reads back the same), `\n` after each line.
+pub(crate) fn write_poses_csv(path: &Path, records: &[FrameRecord]) -> std::io::Result<()> {
+    let mut w = csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_path(path)?;
+    w.write_record(POSES_COLUMNS)?;
     for r in records {
-        let mode = MODE_NAMES
-            .get(r.mode as usize)
-            .copied()
-            .unwrap_or("UNKNOWN");
-        write!(w, "{},{},{},{}", r.seq, r.t_ns, mode, r.valid as u8)?;
-        for v in r
-            .est_t
+        w.write_record(poses_row(r))?;
+    }
+    w.flush()
+}
+
+/// The `poses.csv` fields of one record.
+fn poses_row(r: &FrameRecord) -> Vec<String> {
+    let mode = MODE_NAMES
+        .get(r.mode as usize)
+        .copied()
+        .unwrap_or("UNKNOWN");
+    let mut row = vec![
+        r.seq.to_string(),
+        r.t_ns.to_string(),
+        mode.to_string(),
+        (r.valid as u8).to_string(),
+    ];
+    row.extend(
+        r.est_t
             .iter()
             .chain(&r.est_q)
             .chain(&r.true_t)
             .chain(&r.true_q)
-        {
-            write!(w, ",{v}")?;
-        }
-        writeln!(w, ",{}", r.latency_us)?;
-    }
-    w.flush()
+            .map(f64::to_string),
+    );
+    row.push(r.latency_us.to_string());
+    row
 }
 
 /// Why a poses file was refused.
@@ -421,7 +442,7 @@ mod tests {
         assert_eq!((m.frames, m.valid_frames, m.modes), (2, 2, [0, 2, 0, 0]));
         assert_eq!(
             m.latency_us,
-            Latency {
+            Percentiles {
                 p50: 1000.0,
                 p99: 1001.0,
                 max: 1001.0
@@ -501,6 +522,32 @@ mod tests {
                 prop_assert!((x.e_t_mean - y.e_t_mean).abs() < 1e-12 && (x.e_q_mean_deg - y.e_q_mean_deg).abs() < 1e-9);
             }
         }
+    }
+
+    #[test]
+    fn poses_csv_header_and_rows_are_as_documented() {
+        // DESIGN §11: these bytes are a promise to scripts; floats as Rust prints them
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("poses.csv");
+        let mut lost = rec(
+            7,
+            [0.1, -0.25, 2.0],
+            [0.9999999, 1e-7, -0.0, 0.000316],
+            [1e-3, 0.0, 1.5],
+            [0.0, 1.0, 0.0, 0.0],
+        );
+        lost.mode = 3;
+        lost.valid = false;
+        let mut unknown = rec(8, [f64::NAN, 0.0, 1e21], I, [0.0, 0.0, 2.0], I);
+        unknown.mode = 9;
+        write_poses_csv(&p, &[lost, unknown]).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            "seq,t_ns,mode,valid,est_x,est_y,est_z,est_qw,est_qx,est_qy,est_qz,\
+             true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,latency_us\n\
+             7,700,LOST,0,0.1,-0.25,2,0.9999999,0.0000001,-0,0.000316,0.001,0,1.5,0,1,0,0,1007\n\
+             8,800,UNKNOWN,1,NaN,0,1000000000000000000000,1,0,0,0,0,0,2,1,0,0,0,1008\n"
+        );
     }
 
     #[test]

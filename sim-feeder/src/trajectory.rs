@@ -4,7 +4,6 @@
 //! timebase (strictly increasing), t in metres and the Hamilton quaternion (w, x, y, z) of R,
 //! both as in DESIGN §4. Extra columns are allowed and ignored (the import format adds some).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::pose::Pose;
@@ -313,27 +312,6 @@ impl Trajectory {
         Ok(Self { samples })
     }
 
-    /// Writes the trajectory as CSV (full precision, so reading it back gives the same poses).
-    pub fn write_csv(&self, path: &Path) -> Result<(), TrajectoryError> {
-        let io = |source| TrajectoryError::Io {
-            path: path.to_owned(),
-            source,
-        };
-        let mut out = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
-        writeln!(out, "{}", TRAJECTORY_COLUMNS.join(",")).map_err(io)?;
-        for s in &self.samples {
-            let t = s.pose.translation;
-            let q = s.pose.wxyz();
-            writeln!(
-                out,
-                "{},{},{},{},{},{},{},{}",
-                s.t_s, t.x, t.y, t.z, q[0], q[1], q[2], q[3]
-            )
-            .map_err(io)?;
-        }
-        out.flush().map_err(io)
-    }
-
     /// Number of samples.
     pub fn len(&self) -> usize {
         self.samples.len()
@@ -357,6 +335,20 @@ mod tests {
         p
     }
 
+    /// Writes `traj` as a trajectory CSV (full precision, so reading it back gives the same
+    /// poses).
+    fn write_csv(traj: &Trajectory, path: &Path) {
+        let mut w = csv::Writer::from_path(path).unwrap();
+        w.write_record(TRAJECTORY_COLUMNS).unwrap();
+        for s in &traj.samples {
+            let t = s.pose.translation;
+            let [qw, qx, qy, qz] = s.pose.wxyz();
+            w.write_record([s.t_s, t.x, t.y, t.z, qw, qx, qy, qz].map(|v| v.to_string()))
+                .unwrap();
+        }
+        w.flush().unwrap();
+    }
+
     #[test]
     fn csv_round_trip_keeps_every_pose() {
         let dir = tempfile::tempdir().unwrap();
@@ -372,7 +364,7 @@ mod tests {
                 .collect(),
         };
         let path = dir.path().join("t.csv");
-        traj.write_csv(&path).unwrap();
+        write_csv(&traj, &path);
         let back = Trajectory::read_csv(&path).unwrap();
         assert_eq!(back.len(), 20);
         for (a, b) in traj.samples.iter().zip(&back.samples) {

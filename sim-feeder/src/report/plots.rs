@@ -1,31 +1,13 @@
-//! The HIL report: a self-contained `report.html` (plots inline as SVG, no network needed) and the
-//! same plots as SVG files next to it.
-//!
-//! Plots: 3-D trajectory estimated vs true (CaDNET Fig. 9), x/y/z over time (Fig. 10),
-//! translation and orientation error per frame (Figs. 13–14), error vs range (seed 001 Fig. 6),
-//! mode timeline with rejections marked, latency histogram.
+//! The report's plots, each an SVG document as a string (a failed plot becomes a line of HTML
+//! saying why, so the rest of the report is still written).
 
-use std::fmt::Write as _;
-use std::path::Path;
-
+use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 
-use crate::score::{FrameRecord, MODE_NAMES, Metrics, errors};
+use crate::score::{FrameRecord, MODE_NAMES, errors};
 
-/// One criterion and how the run did against it.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct CriterionResult {
-    /// Name, as the flag (`max_e_t`, …).
-    pub name: String,
-    /// Limit.
-    pub limit: f64,
-    /// Measured value.
-    pub value: f64,
-    /// Whether it held.
-    pub pass: bool,
-}
-
-type Svg = String;
+/// An SVG document.
+pub(super) type Svg = String;
 
 /// (seq, e_t, e_q in degrees) of a valid frame.
 type FrameErrors = (u64, f64, f64);
@@ -67,7 +49,33 @@ fn svg(
     s
 }
 
-fn xyz_over_time(recs: &[FrameRecord]) -> Svg {
+/// The truth as a black line and the valid estimates as blue dots, both in the legend.
+fn true_and_estimated<'a, DB, CT>(
+    c: &mut ChartContext<'a, DB, CT>,
+    truth: impl IntoIterator<Item = CT::From>,
+    estimated: impl IntoIterator<Item = CT::From>,
+) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+    CT::From: Clone + 'static,
+{
+    c.draw_series(LineSeries::new(truth, BLACK.stroke_width(2)))
+        .map_err(|e| e.to_string())?
+        .label("true")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK));
+    c.draw_series(
+        estimated
+            .into_iter()
+            .map(|p| Circle::new(p, 2, BLUE.filled())),
+    )
+    .map_err(|e| e.to_string())?
+    .label("estimated (valid)")
+    .legend(|(x, y)| Circle::new((x + 8, y), 3, BLUE.filled()));
+    Ok(())
+}
+
+pub(super) fn xyz_over_time(recs: &[FrameRecord]) -> Svg {
     let t0 = recs.first().map_or(0, |r| r.t_ns);
     svg(900, 560, |root| {
         let parts = root.split_evenly((3, 1));
@@ -89,21 +97,13 @@ fn xyz_over_time(recs: &[FrameRecord]) -> Svg {
                 .light_line_style(WHITE)
                 .draw()
                 .map_err(|e| e.to_string())?;
-            c.draw_series(LineSeries::new(
+            true_and_estimated(
+                &mut c,
                 recs.iter().map(|r| (t_s(r, t0), r.true_t[k])),
-                BLACK.stroke_width(2),
-            ))
-            .map_err(|e| e.to_string())?
-            .label("true")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK));
-            c.draw_series(
                 recs.iter()
                     .filter(|r| r.valid)
-                    .map(|r| Circle::new((t_s(r, t0), r.est_t[k]), 2, BLUE.filled())),
-            )
-            .map_err(|e| e.to_string())?
-            .label("estimated (valid)")
-            .legend(|(x, y)| Circle::new((x + 8, y), 3, BLUE.filled()));
+                    .map(|r| (t_s(r, t0), r.est_t[k])),
+            )?;
             c.configure_series_labels()
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
@@ -114,7 +114,7 @@ fn xyz_over_time(recs: &[FrameRecord]) -> Svg {
     })
 }
 
-fn trajectory_3d(recs: &[FrameRecord]) -> Svg {
+pub(super) fn trajectory_3d(recs: &[FrameRecord]) -> Svg {
     svg(640, 520, |root| {
         let all = || {
             recs.iter()
@@ -139,21 +139,13 @@ fn trajectory_3d(recs: &[FrameRecord]) -> Svg {
             p.into_matrix()
         });
         c.configure_axes().draw().map_err(|e| e.to_string())?;
-        c.draw_series(LineSeries::new(
+        true_and_estimated(
+            &mut c,
             recs.iter().map(|r| (r.true_t[0], r.true_t[2], r.true_t[1])),
-            BLACK.stroke_width(2),
-        ))
-        .map_err(|e| e.to_string())?
-        .label("true")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK));
-        c.draw_series(
             recs.iter()
                 .filter(|r| r.valid)
-                .map(|r| Circle::new((r.est_t[0], r.est_t[2], r.est_t[1]), 2, BLUE.filled())),
-        )
-        .map_err(|e| e.to_string())?
-        .label("estimated (valid)")
-        .legend(|(x, y)| Circle::new((x + 8, y), 3, BLUE.filled()));
+                .map(|r| (r.est_t[0], r.est_t[2], r.est_t[1])),
+        )?;
         c.configure_series_labels()
             .border_style(BLACK)
             .draw()
@@ -162,7 +154,7 @@ fn trajectory_3d(recs: &[FrameRecord]) -> Svg {
     })
 }
 
-fn errors_per_frame(recs: &[FrameRecord]) -> Svg {
+pub(super) fn errors_per_frame(recs: &[FrameRecord]) -> Svg {
     svg(900, 420, |root| {
         let parts = root.split_evenly((2, 1));
         let valid: Vec<FrameErrors> = recs
@@ -203,7 +195,7 @@ fn errors_per_frame(recs: &[FrameRecord]) -> Svg {
     })
 }
 
-fn error_vs_range(recs: &[FrameRecord]) -> Svg {
+pub(super) fn error_vs_range(recs: &[FrameRecord]) -> Svg {
     svg(640, 360, |root| {
         let pts: Vec<(f64, f64, f64)> = recs
             .iter()
@@ -245,7 +237,7 @@ fn error_vs_range(recs: &[FrameRecord]) -> Svg {
     })
 }
 
-fn mode_timeline(recs: &[FrameRecord]) -> Svg {
+pub(super) fn mode_timeline(recs: &[FrameRecord]) -> Svg {
     svg(900, 200, |root| {
         let (s0, s1) = range_of(recs.iter().map(|r| r.seq as f64));
         let mut c = ChartBuilder::on(&root)
@@ -282,17 +274,19 @@ fn mode_timeline(recs: &[FrameRecord]) -> Svg {
     })
 }
 
-fn latency_histogram(recs: &[FrameRecord]) -> Svg {
+pub(super) fn latency_histogram(recs: &[FrameRecord]) -> Svg {
     svg(640, 320, |root| {
-        let lat: Vec<u32> = recs.iter().map(|r| r.latency_us).collect();
-        let max = lat.iter().copied().max().unwrap_or(1).max(1);
+        // 41 bins of a whole number of µs from 0, the largest latency in the last
+        let max = recs.iter().map(|r| r.latency_us).max().unwrap_or(1).max(1);
         let bins = 40u32;
         let width = max.div_ceil(bins).max(1);
-        let mut counts = vec![0u32; bins as usize + 1];
-        for l in &lat {
-            counts[(l / width) as usize] += 1;
-        }
-        let top = counts.iter().copied().max().unwrap_or(1);
+        let counts = nav_stats::bin_counts(
+            recs.iter().map(|r| f64::from(r.latency_us)),
+            0.0,
+            f64::from(width * (bins + 1)),
+            bins as usize + 1,
+        );
+        let top = counts.iter().copied().max().unwrap_or(1) as u32;
         let mut c = ChartBuilder::on(&root)
             .margin(8)
             .x_label_area_size(30)
@@ -311,148 +305,11 @@ fn latency_histogram(recs: &[FrameRecord]) -> Svg {
             .map_err(|e| e.to_string())?;
         c.draw_series(counts.iter().enumerate().map(|(i, n)| {
             Rectangle::new(
-                [(i as u32 * width, 0), ((i as u32 + 1) * width, *n)],
+                [(i as u32 * width, 0), ((i as u32 + 1) * width, *n as u32)],
                 BLUE.mix(0.7).filled(),
             )
         }))
         .map_err(|e| e.to_string())?;
         Ok(())
     })
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-}
-
-/// Writes `report.html` and `plots/*.svg` into `dir`.
-pub fn write_report(
-    dir: &Path,
-    title: &str,
-    recs: &[FrameRecord],
-    m: &Metrics,
-    criteria: &[CriterionResult],
-    notes: &[String],
-) -> std::io::Result<()> {
-    let plots = [
-        (
-            "trajectory_3d",
-            "3-D trajectory, estimated vs true",
-            trajectory_3d(recs),
-        ),
-        ("xyz", "x, y, z over time", xyz_over_time(recs)),
-        (
-            "errors",
-            "translation and orientation error per frame",
-            errors_per_frame(recs),
-        ),
-        ("error_vs_range", "error vs range", error_vs_range(recs)),
-        ("modes", "mode timeline", mode_timeline(recs)),
-        ("latency", "latency histogram", latency_histogram(recs)),
-    ];
-    std::fs::create_dir_all(dir.join("plots"))?;
-    for (name, _, s) in &plots {
-        std::fs::write(dir.join("plots").join(format!("{name}.svg")), s)?;
-    }
-    let pass = criteria.iter().all(|c| c.pass);
-    let mut h = String::new();
-    let _ = write!(
-        h,
-        "<!doctype html><html><head><meta charset=\"utf-8\"><title>{t}</title><style>\
-         body{{font-family:sans-serif;margin:24px;max-width:1000px}} table{{border-collapse:collapse}}\
-         td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}} th{{background:#eee}}\
-         .pass{{color:#070;font-weight:bold}} .fail{{color:#b00;font-weight:bold}}</style></head><body>\
-         <h1>{t}</h1><p class=\"{cls}\">{verdict}</p>",
-        t = esc(title),
-        cls = if pass { "pass" } else { "fail" },
-        verdict = if pass {
-            "PASS: every criterion holds"
-        } else {
-            "FAIL: see the criteria below"
-        }
-    );
-    for n in notes {
-        let _ = write!(h, "<p>{}</p>", esc(n));
-    }
-    h.push_str("<h2>Criteria</h2><table><tr><th>criterion</th><th>limit</th><th>measured</th><th>result</th></tr>");
-    for c in criteria {
-        let _ = write!(
-            h,
-            "<tr><td style=\"text-align:left\">{}</td><td>{}</td><td>{:.6}</td><td class=\"{}\">{}</td></tr>",
-            esc(&c.name),
-            c.limit,
-            c.value,
-            if c.pass { "pass" } else { "fail" },
-            if c.pass { "pass" } else { "FAIL" }
-        );
-    }
-    h.push_str("</table><h2>Summary</h2><table>");
-    let rows: [(&str, String); 16] = [
-        ("frames", m.frames.to_string()),
-        (
-            "valid frames",
-            format!("{} ({:.1} %)", m.valid_frames, 100.0 * m.valid_fraction),
-        ),
-        ("SPEED score", format!("{:.5}", m.speed_score)),
-        ("SPEED+ score", format!("{:.5}", m.speedplus_score)),
-        ("mean e_t", format!("{:.5}", m.e_t_mean)),
-        (
-            "orientation error mean / p95 / max (deg)",
-            format!(
-                "{:.3} / {:.3} / {:.3}",
-                m.e_q_mean_deg, m.e_q_p95_deg, m.e_q_max_deg
-            ),
-        ),
-        ("translation RMSE (mm)", format!("{:.2}", 1000.0 * m.rmse_m)),
-        (
-            "drift RSS x / y / z (mm)",
-            format!(
-                "{:.1} / {:.1} / {:.1}",
-                1000.0 * m.drift_rss_m[0],
-                1000.0 * m.drift_rss_m[1],
-                1000.0 * m.drift_rss_m[2]
-            ),
-        ),
-        (
-            "rejects (rate)",
-            format!("{} ({:.2} %)", m.rejects, 100.0 * m.reject_rate),
-        ),
-        (
-            "recomputes (per frame)",
-            format!("{} ({:.3})", m.recomputes, m.recompute_rate),
-        ),
-        ("deadline misses", m.deadline_misses.to_string()),
-        (
-            "latency p50 / p99 / max (us)",
-            format!(
-                "{:.0} / {:.0} / {:.0}",
-                m.latency_us.p50, m.latency_us.p99, m.latency_us.max
-            ),
-        ),
-        ("frames ACQUIRING", m.modes[0].to_string()),
-        ("frames TRACKING", m.modes[1].to_string()),
-        ("frames COASTING", m.modes[2].to_string()),
-        ("frames LOST", m.modes[3].to_string()),
-    ];
-    for (k, v) in rows {
-        let _ = write!(
-            h,
-            "<tr><th style=\"text-align:left\">{k}</th><td>{v}</td></tr>"
-        );
-    }
-    h.push_str("</table><h2>Errors by range</h2><table><tr><th>range (m)</th><th>frames</th><th>mean e_t</th><th>mean e_q (deg)</th></tr>");
-    for b in &m.by_range {
-        let _ = write!(
-            h,
-            "<tr><td>{:.1}–{:.1}</td><td>{}</td><td>{:.5}</td><td>{:.3}</td></tr>",
-            b.range_min_m, b.range_max_m, b.frames, b.e_t_mean, b.e_q_mean_deg
-        );
-    }
-    h.push_str("</table>");
-    for (name, caption, s) in &plots {
-        let _ = write!(h, "<h2>{caption}</h2><div id=\"{name}\">{s}</div>");
-    }
-    h.push_str("<p>Files: poses.csv, metrics.json, plots/*.svg. Units: SI in files; mm and degrees here, labelled.</p></body></html>\n");
-    std::fs::write(dir.join("report.html"), h)
 }

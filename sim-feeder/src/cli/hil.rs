@@ -1,0 +1,249 @@
+//! `sim-feeder hil`: one run (scenario, trajectory or recording) or a campaign through the real
+//! node; exit code 2 when a run fails.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::bail;
+use clap::Args;
+use sim_feeder::hil::{
+    CampaignFile, Criteria, HilOutcome, HilRun, HilSettings, HilSource, NodeLaunch, campaign_runs,
+    run_hil, run_name, summary_table,
+};
+use sim_feeder::run::{BackgroundChoice, PoseSource, SceneOptions};
+use sim_feeder::scenario::{DEFAULT_RATE_HZ, ScenarioKind};
+
+use super::args::{IpcArgs, SpeedPlusArgs, default_threads, parse_shard, parse_vec3};
+
+#[derive(Args)]
+struct CriteriaArgs {
+    /// Fail when the mean normalised translation error e_t exceeds this.
+    #[arg(long)]
+    max_e_t: Option<f64>,
+    /// Fail when the mean orientation error exceeds this, degrees.
+    #[arg(long)]
+    max_e_q_deg: Option<f64>,
+    /// Fail when the SPEED score exceeds this.
+    #[arg(long)]
+    max_speed_score: Option<f64>,
+    /// Fail when the translation RMSE exceeds this, m.
+    #[arg(long)]
+    max_rmse_m: Option<f64>,
+    /// Fail when fewer poses than this fraction are valid.
+    #[arg(long)]
+    min_valid_fraction: Option<f64>,
+    /// Fail when the p99 latency exceeds this, µs.
+    #[arg(long)]
+    max_p99_us: Option<f64>,
+    /// Fail when the node misses its deadline more often than this.
+    #[arg(long)]
+    max_deadline_misses: Option<u64>,
+    /// Criteria file (TOML with the same keys); flags override it.
+    #[arg(long)]
+    criteria: Option<PathBuf>,
+}
+
+impl CriteriaArgs {
+    /// The criteria given as flags.
+    fn flags(&self) -> Criteria {
+        Criteria {
+            max_e_t: self.max_e_t,
+            max_e_q_deg: self.max_e_q_deg,
+            max_speed_score: self.max_speed_score,
+            max_rmse_m: self.max_rmse_m,
+            min_valid_fraction: self.min_valid_fraction,
+            max_p99_us: self.max_p99_us,
+            max_deadline_misses: self.max_deadline_misses,
+        }
+    }
+}
+
+#[derive(Args)]
+#[group(id = "hil_source", required = true, multiple = false)]
+struct HilSourceArgs {
+    /// Built-in scenario.
+    #[arg(long, group = "hil_source", requires = "seed")]
+    scenario: Option<ScenarioKind>,
+    /// Trajectory CSV.
+    #[arg(long, group = "hil_source")]
+    trajectory: Option<PathBuf>,
+    /// Existing recording.
+    #[arg(long, group = "hil_source")]
+    recording: Option<PathBuf>,
+    /// Campaign file (TOML: [[run]] scenario + seeds | trajectory | recording; [criteria]).
+    #[arg(long, group = "hil_source")]
+    campaign: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub(super) struct HilArgs {
+    #[command(flatten)]
+    source: HilSourceArgs,
+    /// Scenario seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Frames to render.
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Output folder (a campaign writes one folder per run inside it).
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    criteria: CriteriaArgs,
+    /// Background instead of the scenario's (trajectories: black).
+    #[arg(long)]
+    background: Option<BackgroundChoice>,
+    /// Direction towards the sun in the camera frame, `x,y,z`.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    sun: Option<[f64; 3]>,
+    /// nav-node configuration for the node the harness starts.
+    #[arg(long, default_value = "deploy/config/nav-node.toml")]
+    config: PathBuf,
+    /// nav-node executable (default: next to this one).
+    #[arg(long)]
+    node_bin: Option<PathBuf>,
+    /// Use a running node instead of starting one (it is reset first).
+    #[arg(long)]
+    attach: bool,
+    /// Campaign shard `I/N`: run every N-th run starting at I (0-based).
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
+    /// Seconds to wait for each pose.
+    #[arg(long, default_value_t = 20.0)]
+    pose_timeout_s: f64,
+    /// Seconds to wait for the node to be ready.
+    #[arg(long, default_value_t = 60.0)]
+    ready_timeout_s: f64,
+    #[command(flatten)]
+    speedplus: SpeedPlusArgs,
+    /// Render threads.
+    #[arg(long, default_value_t = default_threads())]
+    threads: usize,
+    #[command(flatten)]
+    ipc: IpcArgs,
+}
+
+pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
+    let flags = a.criteria.flags();
+    let from_file = match &a.criteria.criteria {
+        None => Criteria::default(),
+        Some(p) => Criteria::load(p)?,
+    };
+    let node = node_launch(&a)?;
+    let (runs, criteria) = runs(&a, &from_file, &flags)?;
+    let settings = HilSettings {
+        node,
+        ipc: a.ipc.config(),
+        criteria,
+        speedplus: a.speedplus.thresholds(),
+        ready_timeout: Duration::from_secs_f64(a.ready_timeout_s.max(0.1)),
+        pose_timeout: Duration::from_secs_f64(a.pose_timeout_s.max(0.1)),
+        quiet,
+        threads: a.threads,
+    };
+    let mut outcomes = Vec::new();
+    for (k, run) in runs.iter().enumerate() {
+        if runs.len() > 1 {
+            eprintln!("hil: run {}/{}: {}", k + 1, runs.len(), run.name);
+        }
+        outcomes.push(run_hil(run, &settings)?);
+    }
+    print_summary(&a.out, &outcomes)?;
+    Ok(if outcomes.iter().all(|o| o.pass) {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    })
+}
+
+/// Attach, or spawn the nav-node next to this executable (or `--node-bin`) with `--config`.
+fn node_launch(a: &HilArgs) -> anyhow::Result<NodeLaunch> {
+    if a.attach {
+        return Ok(NodeLaunch::Attach);
+    }
+    let bin = match &a.node_bin {
+        Some(b) => b.clone(),
+        None => std::env::current_exe()?.with_file_name("nav-node"),
+    };
+    anyhow::ensure!(
+        a.config.is_file(),
+        "nav-node config {} not found (pass --config)",
+        a.config.display()
+    );
+    Ok(NodeLaunch::Spawn {
+        bin,
+        config: a.config.clone(),
+    })
+}
+
+/// The runs asked for and their criteria: a campaign's (its `[criteria]`, then the criteria
+/// file, then the flags), or a single run into `--out` (the file, then the flags).
+fn runs(
+    a: &HilArgs,
+    from_file: &Criteria,
+    flags: &Criteria,
+) -> anyhow::Result<(Vec<HilRun>, Criteria)> {
+    let single = |name: String, source: HilSource| {
+        let scene = SceneOptions {
+            background: a.background,
+            sun: a.sun,
+            ..SceneOptions::default()
+        };
+        let run = HilRun {
+            name,
+            source,
+            scene,
+            out: a.out.clone(),
+        };
+        (vec![run], from_file.overridden_by(flags))
+    };
+    let s = &a.source;
+    Ok(
+        match (&s.campaign, s.scenario, &s.trajectory, &s.recording) {
+            (Some(c), ..) => {
+                let file = CampaignFile::load(c)?;
+                let runs = campaign_runs(c, &file, &a.out, a.shard.unwrap_or((0, 1)))?;
+                let criteria = file.criteria.overridden_by(from_file).overridden_by(flags);
+                (runs, criteria)
+            }
+            (None, Some(kind), _, _) => {
+                let seed = a.seed.expect("clap requires --seed with --scenario");
+                let src = PoseSource::Scenario {
+                    kind,
+                    seed,
+                    frames: a.frames,
+                    rate_hz: DEFAULT_RATE_HZ,
+                };
+                single(format!("{}-{seed}", kind.name()), HilSource::Render(src))
+            }
+            (None, None, Some(t), _) => {
+                let src = PoseSource::Trajectory {
+                    path: t.clone(),
+                    frames: a.frames,
+                    seed: a.seed.unwrap_or(0),
+                };
+                single(run_name(t, "trajectory"), HilSource::Render(src))
+            }
+            (None, None, None, Some(r)) => {
+                single(run_name(r, "recording"), HilSource::Recording(r.clone()))
+            }
+            _ => bail!("give one of --scenario, --trajectory, --recording, --campaign"),
+        },
+    )
+}
+
+/// Prints the summary table and where to look next; a campaign also gets `campaign.json`.
+fn print_summary(out: &std::path::Path, outcomes: &[HilOutcome]) -> anyhow::Result<()> {
+    print!("{}", summary_table(outcomes));
+    if outcomes.len() > 1 {
+        std::fs::write(
+            out.join("campaign.json"),
+            serde_json::to_string_pretty(&outcomes)? + "\n",
+        )?;
+        println!("campaign summary: {}", out.join("campaign.json").display());
+    } else if let Some(o) = outcomes.first() {
+        println!("report: {}", o.out.join("report.html").display());
+    }
+    Ok(())
+}

@@ -1,0 +1,63 @@
+//! The command line of DESIGN §11: one module per subcommand (group), each with its arguments
+//! and the function that runs it; [`args`] holds what several share.
+
+mod args;
+mod dataset;
+mod hil;
+mod info;
+mod render;
+mod replay;
+mod score;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "sim-feeder",
+    version,
+    about = "Renders and replays rendezvous trajectories for HIL tests of nav-node"
+)]
+pub(crate) struct Cli {
+    /// No progress bars or periodic progress lines.
+    #[arg(long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scenario or a trajectory CSV into an MCAP recording.
+    Render(render::RenderArgs),
+    /// Replay a recording into shared memory on nav/frames.
+    Replay(replay::ReplayArgs),
+    /// Write training data (single frames and sequences) for models/.
+    Dataset(dataset::DatasetArgs),
+    /// Turn a folder of images, depth maps and poses.csv into a recording.
+    Import(dataset::ImportArgs),
+    /// Print what a recording holds.
+    Info(info::InfoArgs),
+    /// Replay through the real node in lockstep, score the poses, write poses.csv, metrics.json, report.html.
+    Hil(Box<hil::HilArgs>),
+    /// Score a poses.csv (as written by `hil`).
+    Score(score::ScoreArgs),
+}
+
+impl Cli {
+    /// Runs the subcommand; the exit code for a run that did what it was asked (a failed HIL
+    /// run is 2, an interrupted replay 130), or the error that stopped it.
+    pub(crate) fn run(self) -> anyhow::Result<ExitCode> {
+        let quiet = self.quiet;
+        match self.command {
+            Command::Render(a) => render::run(a, quiet),
+            Command::Replay(a) => replay::run(a, quiet),
+            Command::Dataset(a) => dataset::run_dataset(a, quiet),
+            Command::Import(a) => dataset::run_import(a, quiet),
+            Command::Info(a) => info::run(a),
+            Command::Hil(a) => hil::run(*a, quiet),
+            Command::Score(a) => score::run(a),
+        }
+    }
+}

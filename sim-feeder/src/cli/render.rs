@@ -1,0 +1,105 @@
+//! `sim-feeder render`: a scenario or a trajectory CSV into an MCAP recording.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::bail;
+use clap::Args;
+use sim_feeder::run::{BackgroundChoice, PoseSource, RenderRun, SceneOptions};
+use sim_feeder::scenario::{DEFAULT_RATE_HZ, ScenarioKind};
+
+use super::args::{CameraArgs, default_threads, parse_vec3};
+
+#[derive(Args)]
+#[group(id = "poses", required = true, multiple = false)]
+struct PoseArgs {
+    /// Built-in scenario.
+    #[arg(long, group = "poses", requires = "seed")]
+    scenario: Option<ScenarioKind>,
+    /// Trajectory CSV (header t_s,x,y,z,qw,qx,qy,qz).
+    #[arg(long, group = "poses")]
+    trajectory: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub(super) struct RenderArgs {
+    #[command(flatten)]
+    poses: PoseArgs,
+    /// Scenario seed (also seeds the sensor noise; 0 for trajectories if not given).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Number of frames (scenarios: default 200; trajectories: the first N rows).
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Scenario frame rate, Hz.
+    #[arg(long, default_value_t = DEFAULT_RATE_HZ)]
+    rate_hz: f64,
+    /// Output recording (.mcap).
+    #[arg(long)]
+    out: PathBuf,
+    /// Background instead of the scenario's (trajectories: black).
+    #[arg(long)]
+    background: Option<BackgroundChoice>,
+    /// Direction towards the sun in the camera frame, `x,y,z` (default: the scenario's).
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    sun: Option<[f64; 3]>,
+    /// Target mesh (Wavefront OBJ) instead of the built-in mock-up.
+    #[arg(long)]
+    mesh: Option<PathBuf>,
+    /// Scale applied to the mesh's vertices (e.g. 0.001 for a model in millimetres).
+    #[arg(long, default_value_t = 1.0, requires = "mesh")]
+    mesh_scale: f64,
+    /// No sensor noise (RGB shot/read noise and depth error).
+    #[arg(long)]
+    no_noise: bool,
+    /// Gaussian blur of the RGB image, σ in pixels.
+    #[arg(long, default_value_t = 0.0)]
+    blur_px: f32,
+    #[command(flatten)]
+    camera: CameraArgs,
+    /// Render threads (frames are identical for any count).
+    #[arg(long, default_value_t = default_threads())]
+    threads: usize,
+    /// Overwrite an existing output file.
+    #[arg(long)]
+    force: bool,
+}
+
+pub(super) fn run(a: RenderArgs, quiet: bool) -> anyhow::Result<ExitCode> {
+    let source = match (a.poses.scenario, a.poses.trajectory) {
+        (Some(kind), None) => PoseSource::Scenario {
+            kind,
+            seed: a.seed.expect("clap requires --seed with --scenario"),
+            frames: a.frames,
+            rate_hz: a.rate_hz,
+        },
+        (None, Some(path)) => PoseSource::Trajectory {
+            path,
+            frames: a.frames,
+            seed: a.seed.unwrap_or(0),
+        },
+        _ => bail!("give exactly one of --scenario or --trajectory"),
+    };
+    let opts = SceneOptions {
+        camera: a.camera.model()?,
+        background: a.background,
+        sun: a.sun,
+        mesh: a.mesh.map(|m| (m, a.mesh_scale)),
+        no_noise: a.no_noise,
+        blur_px: a.blur_px,
+    };
+    let run = RenderRun::new(&source, &opts)?;
+    let s = run.render_to_recording(&a.out, a.force, a.threads, quiet)?;
+    println!(
+        "rendered {} frames ({}, seed {}, {} background) to {} in {:.2} s: {:.0} frames/s on {} thread(s)",
+        s.frames,
+        run.info.scenario,
+        run.info.seed,
+        run.info.background,
+        s.path.display(),
+        s.elapsed_s,
+        s.frames_per_s,
+        s.threads
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,85 @@
+//! `sim-feeder replay`: a recording into shared memory on `nav/frames`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Args;
+use sim_feeder::recording::Recording;
+use sim_feeder::replay::{Pace, RecordingSource, ReplayOptions, ReplaySummary, replay};
+use sim_feeder::score::Percentiles;
+
+use super::args::IpcArgs;
+
+#[derive(Args)]
+pub(super) struct ReplayArgs {
+    /// Recording to replay.
+    recording: PathBuf,
+    /// Pacing.
+    #[arg(long, default_value = "realtime")]
+    pace: Pace,
+    /// Lockstep: seconds to wait for each pose (also the longest wait on a full subscriber).
+    #[arg(long, default_value_t = 10.0)]
+    pose_timeout_s: f64,
+    /// Seconds to wait for a first subscriber (0: send at once).
+    #[arg(long, default_value_t = 10.0)]
+    wait_s: f64,
+    /// Replay only the first N frames.
+    #[arg(long)]
+    frames: Option<u64>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    ipc: IpcArgs,
+}
+
+pub(super) fn run(a: ReplayArgs, quiet: bool) -> anyhow::Result<ExitCode> {
+    let rec = Recording::open(&a.recording)?;
+    let mut source = RecordingSource::new(&rec)?;
+    let opts = ReplayOptions {
+        pace: a.pace,
+        ipc: a.ipc.config(),
+        pose_timeout: Duration::from_secs_f64(a.pose_timeout_s.max(0.001)),
+        wait_for_subscriber: Duration::from_secs_f64(a.wait_s.max(0.0)),
+        max_frames: a.frames,
+        quiet,
+    };
+    let s = replay(&mut source, &opts)
+        .with_context(|| format!("replay of {}", a.recording.display()))?;
+    if a.json {
+        println!("{}", serde_json::to_string(&s)?);
+    } else {
+        println!("{}", summary_line(&s, rec.frame_count()));
+    }
+    Ok(if s.interrupted {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// The summary for people: frames, rate, losses, jitter and round trip.
+fn summary_line(s: &ReplaySummary, recorded: u64) -> String {
+    let fmt = |p: Option<Percentiles>| {
+        p.map_or("-".to_string(), |p| {
+            format!(
+                "p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+                p.p50, p.p99, p.max
+            )
+        })
+    };
+    format!(
+        "replayed {} of {} frames ({:?}) in {:.2} s: {:.1} frames/s; undelivered {}; jitter {}; round trip {}{}",
+        s.frames,
+        recorded,
+        s.pace,
+        s.elapsed_s,
+        s.rate_hz,
+        s.undelivered,
+        fmt(s.jitter_us),
+        fmt(s.round_trip_us),
+        if s.interrupted { "; interrupted" } else { "" }
+    )
+}

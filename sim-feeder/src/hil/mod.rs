@@ -1,0 +1,104 @@
+//! `sim-feeder hil`: one command replays a trajectory through the real node and says, with
+//! evidence, whether navigation met its requirements (DESIGN §§10–11).
+//!
+//! A run ([`run_hil`]): recording (rendered into the output folder, or given) → nav-node started
+//! with the default config on a private iceoryx2 prefix (or attached) → wait for its health to
+//! say ready → lockstep replay, every pose collected and matched to the truth by seq →
+//! `poses.csv`, `metrics.json`, `report.html` (+ plots) → [`Criteria`] → exit code. If the node
+//! dies or stops answering, the harness says so (seq, last health), keeps what it collected, and
+//! fails; it never hangs (every wait has a timeout).
+//!
+//! A campaign ([`CampaignFile`]) expands into runs ([`campaign_runs`]), one output folder each,
+//! optionally one shard of them; [`summary_table`] prints the rows and per-scenario totals.
+
+mod campaign;
+mod criteria;
+mod node;
+mod run;
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use nav_ipc::IpcConfig;
+use serde::Serialize;
+
+pub use campaign::{CampaignEntry, CampaignFile, campaign_runs, run_name, summary_table};
+pub use criteria::{Criteria, CriterionResult};
+pub use run::run_hil;
+
+use crate::run::{PoseSource, SceneOptions};
+use crate::score::{Metrics, SpeedPlus};
+
+/// How the harness reaches the node.
+#[derive(Debug, Clone)]
+pub enum NodeLaunch {
+    /// Start `bin run --config config` on a private prefix; stop it at the end.
+    Spawn {
+        /// nav-node executable.
+        bin: PathBuf,
+        /// Configuration.
+        config: PathBuf,
+    },
+    /// Use a node already running on the configured prefix (reset it first).
+    Attach,
+}
+
+/// One HIL run.
+#[derive(Debug, Clone)]
+pub struct HilRun {
+    /// Name (report title, campaign row).
+    pub name: String,
+    /// Poses: a scenario, a trajectory, or a recording.
+    pub source: HilSource,
+    /// Scene overrides for rendering.
+    pub scene: SceneOptions,
+    /// Output folder.
+    pub out: PathBuf,
+}
+
+/// Where the frames come from.
+#[derive(Debug, Clone)]
+pub enum HilSource {
+    /// Rendered from a scenario or trajectory into `out/recording.mcap`.
+    Render(PoseSource),
+    /// An existing recording.
+    Recording(PathBuf),
+}
+
+/// Settings shared by the runs of a campaign.
+#[derive(Debug, Clone)]
+pub struct HilSettings {
+    /// Node.
+    pub node: NodeLaunch,
+    /// iceoryx2 (a private prefix per run when spawning, unless one is given).
+    pub ipc: IpcConfig,
+    /// Criteria.
+    pub criteria: Criteria,
+    /// SPEED+ thresholds.
+    pub speedplus: SpeedPlus,
+    /// Longest wait for the node to be ready.
+    pub ready_timeout: Duration,
+    /// Longest wait for one pose.
+    pub pose_timeout: Duration,
+    /// No progress output.
+    pub quiet: bool,
+    /// Render threads.
+    pub threads: usize,
+}
+
+/// Outcome of a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct HilOutcome {
+    /// Run name.
+    pub name: String,
+    /// Scores (of what was collected).
+    pub metrics: Metrics,
+    /// Criteria results.
+    pub criteria: Vec<CriterionResult>,
+    /// Every criterion held and nothing failed.
+    pub pass: bool,
+    /// What went wrong, when something did (node died, timeout, …).
+    pub error: Option<String>,
+    /// Output folder.
+    pub out: PathBuf,
+}

@@ -1,0 +1,281 @@
+//! One HIL run, step by step: recording → node → lockstep replay → poses matched to the truth →
+//! scores → files.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::Context;
+use nav_ipc::IpcConfig;
+use nav_msgs::*;
+
+use super::node::{
+    NodeProcess, describe, health_subscriber, latest_health, private_prefix, reset_attached,
+};
+use super::{HilOutcome, HilRun, HilSettings, HilSource, NodeLaunch};
+use crate::recording::Recording;
+use crate::replay::{
+    Pace, RecordingSource, ReplayHooks, ReplayOptions, ReplaySummary, replay_with,
+};
+use crate::report::write_report;
+use crate::run::RenderRun;
+use crate::score::{FrameRecord, RANGE_BIN_M, score, write_poses_csv};
+
+/// Runs one HIL run; errors only for set-up problems the caller must see (bad input, no output
+/// folder). A node failure during the run is reported in the outcome, with what was collected.
+pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
+    let recording_path = prepare_recording(run, s)?;
+    let rec = Recording::open(&recording_path)?;
+    let collected = drive_node(run, s, &rec)?;
+    let records = match_truth(&rec, &recording_path, &collected.poses)?;
+    let mut metrics = score(&records, s.speedplus, RANGE_BIN_M);
+    metrics.deadline_misses = collected.last_health.map_or(0, |h| {
+        h.deadline_misses
+            .saturating_sub(collected.deadline_misses_before)
+    });
+    let mut error = collected.error;
+    let missing = rec.frame_count().saturating_sub(records.len() as u64);
+    if missing > 0 && error.is_none() {
+        error = Some(format!(
+            "{missing} of {} frames got no pose",
+            rec.frame_count()
+        ));
+    }
+    let criteria = s.criteria.evaluate(&metrics);
+    let pass = error.is_none() && criteria.iter().all(|c| c.pass);
+    write_poses_csv(&run.out.join("poses.csv"), &records)?;
+    std::fs::write(
+        run.out.join("metrics.json"),
+        serde_json::to_string_pretty(&metrics)? + "\n",
+    )?;
+    let notes = notes(
+        &rec,
+        &recording_path,
+        records.len(),
+        collected.summary.as_ref(),
+        error.as_deref(),
+    );
+    write_report(
+        &run.out,
+        &format!("HIL run {}", run.name),
+        &records,
+        &metrics,
+        &criteria,
+        &notes,
+    )?;
+    Ok(HilOutcome {
+        name: run.name.clone(),
+        metrics,
+        criteria,
+        pass,
+        error,
+        out: run.out.clone(),
+    })
+}
+
+/// Makes the output folder and returns the recording to replay, rendering it there if needed.
+fn prepare_recording(run: &HilRun, s: &HilSettings) -> anyhow::Result<PathBuf> {
+    std::fs::create_dir_all(&run.out)
+        .with_context(|| format!("output folder {}", run.out.display()))?;
+    Ok(match &run.source {
+        HilSource::Recording(p) => p.clone(),
+        HilSource::Render(src) => {
+            let path = run.out.join("recording.mcap");
+            let r = RenderRun::new(src, &run.scene)?;
+            r.render_to_recording(&path, true, s.threads, s.quiet)?;
+            path
+        }
+    })
+}
+
+/// What a run through the node collected.
+struct Collected {
+    /// Poses by seq.
+    poses: BTreeMap<u64, PoseEstimate>,
+    /// The replay's summary, when it ran to its end.
+    summary: Option<ReplaySummary>,
+    /// The node's newest health at the end.
+    last_health: Option<NodeHealth>,
+    /// The node's deadline misses before the first frame.
+    deadline_misses_before: u64,
+    /// What went wrong, with the last health.
+    error: Option<String>,
+}
+
+/// Starts (or resets) the node, waits for it, replays `rec` in lockstep and stops the node.
+fn drive_node(run: &HilRun, s: &HilSettings, rec: &Recording) -> anyhow::Result<Collected> {
+    let mut ipc = s.ipc.clone();
+    let mut process = start_node(run, &s.node, &mut ipc)?;
+    let node = ipc.node("sim-feeder-hil")?;
+    let health_sub = health_subscriber(&node)?;
+    let mut last_health = None;
+    // wait for READY (or, attached, reset the node to ACQUIRING)
+    let ready = match &mut process {
+        Some(p) => p.wait_ready(&health_sub, s.ready_timeout, &mut last_health),
+        None => reset_attached(&node, s.ready_timeout).map(|h| last_health = Some(h)),
+    };
+    let deadline_misses_before = last_health.map_or(0, |h| h.deadline_misses);
+    let (poses, summary, mut error) = match ready {
+        Ok(()) => lockstep(rec, &ipc, s, process.as_mut())?,
+        Err(e) => (BTreeMap::new(), None, Some(e)),
+    };
+    // the node's final health (deadline misses live there)
+    std::thread::sleep(Duration::from_millis(50));
+    latest_health(&health_sub, &mut last_health);
+    if let Some(e) = error.as_mut() {
+        e.push_str(&format!("; {}", describe(&last_health)));
+    }
+    if let Some(p) = process
+        && let Err(e) = p.stop()
+        && error.is_none()
+    {
+        error = Some(e);
+    }
+    Ok(Collected {
+        poses,
+        summary,
+        last_health,
+        deadline_misses_before,
+        error,
+    })
+}
+
+/// Spawns the node on a private prefix (unless `ipc` names one); `None` when attaching.
+fn start_node(
+    run: &HilRun,
+    launch: &NodeLaunch,
+    ipc: &mut IpcConfig,
+) -> anyhow::Result<Option<NodeProcess>> {
+    match launch {
+        NodeLaunch::Attach => Ok(None),
+        NodeLaunch::Spawn { bin, config } => {
+            let prefix = ipc.prefix.get_or_insert_with(private_prefix);
+            let log = run.out.join("nav-node.log");
+            NodeProcess::spawn(bin, config, prefix, log).map(Some)
+        }
+    }
+}
+
+/// Collects the poses and watches the node process while a lockstep replay runs.
+struct Hooks<'a> {
+    poses: BTreeMap<u64, PoseEstimate>,
+    node: Option<&'a mut NodeProcess>,
+}
+
+impl ReplayHooks for Hooks<'_> {
+    fn on_pose(&mut self, pose: &PoseEstimate) {
+        self.poses.insert(pose.seq, *pose);
+    }
+
+    fn check_peer(&mut self) -> Result<(), String> {
+        match self.node.as_mut() {
+            Some(n) => n.check_running(),
+            None => Ok(()),
+        }
+    }
+}
+
+type LockstepResult = (
+    BTreeMap<u64, PoseEstimate>,
+    Option<ReplaySummary>,
+    Option<String>,
+);
+
+/// Replays `rec` in lockstep: the poses, the summary, and what went wrong.
+fn lockstep(
+    rec: &Recording,
+    ipc: &IpcConfig,
+    s: &HilSettings,
+    process: Option<&mut NodeProcess>,
+) -> anyhow::Result<LockstepResult> {
+    let mut hooks = Hooks {
+        poses: BTreeMap::new(),
+        node: process,
+    };
+    let opts = ReplayOptions {
+        pace: Pace::Lockstep,
+        ipc: ipc.clone(),
+        pose_timeout: s.pose_timeout,
+        wait_for_subscriber: s.ready_timeout,
+        max_frames: None,
+        quiet: s.quiet,
+    };
+    let mut source = RecordingSource::new(rec)?;
+    let (summary, error) = match replay_with(&mut source, &opts, &mut hooks) {
+        Ok(sum) => {
+            let error = sum
+                .interrupted
+                .then(|| format!("interrupted after {} frames", sum.frames));
+            (Some(sum), error)
+        }
+        Err(e) => (None, Some(format!("{e}"))),
+    };
+    Ok((hooks.poses, summary, error))
+}
+
+/// The collected poses matched to the recording's truth by seq, in frame order.
+fn match_truth(
+    rec: &Recording,
+    recording_path: &Path,
+    poses: &BTreeMap<u64, PoseEstimate>,
+) -> anyhow::Result<Vec<FrameRecord>> {
+    let mut records = Vec::with_capacity(poses.len());
+    for f in rec.frames()? {
+        let f = f?;
+        let Some(p) = poses.get(&f.index) else {
+            continue;
+        };
+        let Some(truth) = f.truth else {
+            anyhow::bail!(
+                "recording {} has no truth for frame {} (needed for scoring)",
+                recording_path.display(),
+                f.index
+            )
+        };
+        let t = truth.translation;
+        records.push(FrameRecord {
+            seq: p.seq,
+            t_ns: p.t_ns,
+            mode: p.mode,
+            valid: p.flags & NAV_POSE_FLAG_VALID != 0,
+            est_t: p.t,
+            est_q: p.q,
+            true_t: [t.x, t.y, t.z],
+            true_q: truth.wxyz(),
+            latency_us: p.latency_us[NAV_STAGE_TOTAL],
+            rejected: p.reject_reason != NAV_REJECT_NONE,
+            recomputes: p.recompute_count,
+        });
+    }
+    Ok(records)
+}
+
+/// The report's notes: what was replayed, how, and what went wrong.
+fn notes(
+    rec: &Recording,
+    recording_path: &Path,
+    collected: usize,
+    summary: Option<&ReplaySummary>,
+    error: Option<&str>,
+) -> Vec<String> {
+    let i = rec.info();
+    let mut notes = vec![format!(
+        "recording {} ({} frames, {} `{}` seed {}, {} background); {collected} poses collected",
+        recording_path.display(),
+        rec.frame_count(),
+        i.source,
+        i.scenario,
+        i.seed,
+        i.background,
+    )];
+    if let Some(sum) = summary {
+        notes.push(format!(
+            "lockstep replay: {} frames in {:.2} s",
+            sum.frames, sum.elapsed_s
+        ));
+    }
+    if let Some(e) = error {
+        notes.push(format!("ERROR: {e}"));
+    }
+    notes
+}

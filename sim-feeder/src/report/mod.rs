@@ -1,0 +1,175 @@
+//! The HIL report: a self-contained `report.html` (plots inline as SVG, no network needed) and the
+//! same plots as SVG files next to it.
+//!
+//! Plots: 3-D trajectory estimated vs true (CaDNET Fig. 9), x/y/z over time (Fig. 10),
+//! translation and orientation error per frame (Figs. 13–14), error vs range (seed 001 Fig. 6),
+//! mode timeline with rejections marked, latency histogram.
+
+mod plots;
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use plots::{
+    Svg, error_vs_range, errors_per_frame, latency_histogram, mode_timeline, trajectory_3d,
+    xyz_over_time,
+};
+
+use crate::hil::CriterionResult;
+use crate::score::{FrameRecord, Metrics};
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// Writes `report.html` and `plots/*.svg` into `dir`.
+pub(crate) fn write_report(
+    dir: &Path,
+    title: &str,
+    recs: &[FrameRecord],
+    m: &Metrics,
+    criteria: &[CriterionResult],
+    notes: &[String],
+) -> std::io::Result<()> {
+    let plots = plots(recs);
+    std::fs::create_dir_all(dir.join("plots"))?;
+    for (name, _, s) in &plots {
+        std::fs::write(dir.join("plots").join(format!("{name}.svg")), s)?;
+    }
+    let pass = criteria.iter().all(|c| c.pass);
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!doctype html><html><head><meta charset=\"utf-8\"><title>{t}</title><style>\
+         body{{font-family:sans-serif;margin:24px;max-width:1000px}} table{{border-collapse:collapse}}\
+         td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}} th{{background:#eee}}\
+         .pass{{color:#070;font-weight:bold}} .fail{{color:#b00;font-weight:bold}}</style></head><body>\
+         <h1>{t}</h1><p class=\"{cls}\">{verdict}</p>",
+        t = esc(title),
+        cls = if pass { "pass" } else { "fail" },
+        verdict = if pass {
+            "PASS: every criterion holds"
+        } else {
+            "FAIL: see the criteria below"
+        }
+    );
+    for n in notes {
+        let _ = write!(h, "<p>{}</p>", esc(n));
+    }
+    criteria_table(&mut h, criteria);
+    summary_table(&mut h, m);
+    range_table(&mut h, m);
+    for (name, caption, s) in &plots {
+        let _ = write!(h, "<h2>{caption}</h2><div id=\"{name}\">{s}</div>");
+    }
+    h.push_str("<p>Files: poses.csv, metrics.json, plots/*.svg. Units: SI in files; mm and degrees here, labelled.</p></body></html>\n");
+    std::fs::write(dir.join("report.html"), h)
+}
+
+/// The plots in report order: (file name, caption, SVG).
+fn plots(recs: &[FrameRecord]) -> [(&'static str, &'static str, Svg); 6] {
+    [
+        (
+            "trajectory_3d",
+            "3-D trajectory, estimated vs true",
+            trajectory_3d(recs),
+        ),
+        ("xyz", "x, y, z over time", xyz_over_time(recs)),
+        (
+            "errors",
+            "translation and orientation error per frame",
+            errors_per_frame(recs),
+        ),
+        ("error_vs_range", "error vs range", error_vs_range(recs)),
+        ("modes", "mode timeline", mode_timeline(recs)),
+        ("latency", "latency histogram", latency_histogram(recs)),
+    ]
+}
+
+fn criteria_table(h: &mut String, criteria: &[CriterionResult]) {
+    h.push_str("<h2>Criteria</h2><table><tr><th>criterion</th><th>limit</th><th>measured</th><th>result</th></tr>");
+    for c in criteria {
+        let _ = write!(
+            h,
+            "<tr><td style=\"text-align:left\">{}</td><td>{}</td><td>{:.6}</td><td class=\"{}\">{}</td></tr>",
+            esc(&c.name),
+            c.limit,
+            c.value,
+            if c.pass { "pass" } else { "fail" },
+            if c.pass { "pass" } else { "FAIL" }
+        );
+    }
+    h.push_str("</table>");
+}
+
+fn summary_table(h: &mut String, m: &Metrics) {
+    h.push_str("<h2>Summary</h2><table>");
+    let rows: [(&str, String); 16] = [
+        ("frames", m.frames.to_string()),
+        (
+            "valid frames",
+            format!("{} ({:.1} %)", m.valid_frames, 100.0 * m.valid_fraction),
+        ),
+        ("SPEED score", format!("{:.5}", m.speed_score)),
+        ("SPEED+ score", format!("{:.5}", m.speedplus_score)),
+        ("mean e_t", format!("{:.5}", m.e_t_mean)),
+        (
+            "orientation error mean / p95 / max (deg)",
+            format!(
+                "{:.3} / {:.3} / {:.3}",
+                m.e_q_mean_deg, m.e_q_p95_deg, m.e_q_max_deg
+            ),
+        ),
+        ("translation RMSE (mm)", format!("{:.2}", 1000.0 * m.rmse_m)),
+        (
+            "drift RSS x / y / z (mm)",
+            format!(
+                "{:.1} / {:.1} / {:.1}",
+                1000.0 * m.drift_rss_m[0],
+                1000.0 * m.drift_rss_m[1],
+                1000.0 * m.drift_rss_m[2]
+            ),
+        ),
+        (
+            "rejects (rate)",
+            format!("{} ({:.2} %)", m.rejects, 100.0 * m.reject_rate),
+        ),
+        (
+            "recomputes (per frame)",
+            format!("{} ({:.3})", m.recomputes, m.recompute_rate),
+        ),
+        ("deadline misses", m.deadline_misses.to_string()),
+        (
+            "latency p50 / p99 / max (us)",
+            format!(
+                "{:.0} / {:.0} / {:.0}",
+                m.latency_us.p50, m.latency_us.p99, m.latency_us.max
+            ),
+        ),
+        ("frames ACQUIRING", m.modes[0].to_string()),
+        ("frames TRACKING", m.modes[1].to_string()),
+        ("frames COASTING", m.modes[2].to_string()),
+        ("frames LOST", m.modes[3].to_string()),
+    ];
+    for (k, v) in rows {
+        let _ = write!(
+            h,
+            "<tr><th style=\"text-align:left\">{k}</th><td>{v}</td></tr>"
+        );
+    }
+    h.push_str("</table>");
+}
+
+fn range_table(h: &mut String, m: &Metrics) {
+    h.push_str("<h2>Errors by range</h2><table><tr><th>range (m)</th><th>frames</th><th>mean e_t</th><th>mean e_q (deg)</th></tr>");
+    for b in &m.by_range {
+        let _ = write!(
+            h,
+            "<tr><td>{:.1}–{:.1}</td><td>{}</td><td>{:.5}</td><td>{:.3}</td></tr>",
+            b.range_min_m, b.range_max_m, b.frames, b.e_t_mean, b.e_q_mean_deg
+        );
+    }
+    h.push_str("</table>");
+}
