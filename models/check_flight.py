@@ -1,6 +1,8 @@
 """Fast check of the committed flight model, without torch (CI runs it):
 the files load, match their sha256 in manifest.toml, have the shapes the manifest states, stay
-within the size budget, and reproduce their golden vectors with onnxruntime.
+within the size budget, and reproduce their golden vectors with onnxruntime; the target model
+(target.ply, the manifest's [target]) matches its sha256, is in the format of navmodels/target.py
+and has the vertices, faces, mesh name and scale the manifest states.
 
   python models/check_flight.py [models/flight]
 """
@@ -13,6 +15,8 @@ import tomllib
 import numpy as np
 import onnxruntime as ort
 
+from navmodels import target as target_model
+
 MAX_PARAMETERS = 1_100_000
 MAX_BYTES = 10_000_000
 
@@ -20,6 +24,25 @@ MAX_BYTES = 10_000_000
 def fail(msg):
     print(f"check_flight: {msg}", file=sys.stderr)
     sys.exit(1)
+
+
+def check_target(folder, manifest):
+    spec = manifest.get("target")
+    if spec is None:
+        fail(f"{os.path.join(folder, 'manifest.toml')}: no [target] (export with --target-ply, see models/README.md)")
+    path = os.path.join(folder, spec["file"])
+    if not os.path.isfile(path):
+        fail(f"{path}: not found (named by [target] in manifest.toml)")
+    try:
+        found = target_model.read(path)
+    except ValueError as e:
+        fail(str(e))
+    if found["sha256"] != spec["sha256"]:
+        fail(f"{path}: sha256 {found['sha256']} differs from the manifest's {spec['sha256']}")
+    for key in ("vertices", "faces", "mesh", "scale"):
+        if found[key] != spec.get(key):
+            fail(f"{path}: {key} {found[key]!r} in the file, {spec.get(key)!r} in the manifest")
+    print(f"{spec['file']}: sha256 ok, {found['vertices']} vertices, {found['faces']} faces")
 
 
 def main():
@@ -55,6 +78,7 @@ def main():
             if not np.allclose(got, want, rtol=1e-4, atol=1e-5):
                 fail(f"{path}: output {t['name']} differs from its golden vector by {err:.3g}")
         print(f"{spec['file']}: sha256 ok, shapes ok, golden vectors reproduced")
+    check_target(folder, manifest)
     if total_bytes > MAX_BYTES:
         fail(f"model files take {total_bytes} bytes, more than {MAX_BYTES}")
     print(f"flight model ok: {manifest['parameters']} parameters, {total_bytes / 1e6:.2f} MB with golden vectors")

@@ -33,5 +33,7 @@ stage rgb_lstm  lstm  --frame runs/rgb
 # the flight LSTM learns on the seed-3 sequences (and one turned copy of each), whose per-frame
 # errors are those of new data; on the training frames the frame model is nearly exact
 DATA=data/lstm stage fused7_r20_lstm_s3 lstm --frame runs/fused7_r20 --feature-noise 0.02 --threads 2 --turn-copies 1 --roll-deg 20 --tilt-deg 1.5 --epochs 25
-$PY -m navmodels.export --frame runs/fused7_r20 --recurrent runs/fused7_r20_lstm_s3 --out flight
+# the target mesh for the node's refinement (DESIGN section 6): copied into flight/, listed in [target]
+$FEEDER --quiet target-model --out runs/target.ply --force
+$PY -m navmodels.export --frame runs/fused7_r20 --recurrent runs/fused7_r20_lstm_s3 --target-ply runs/target.ply --out flight
 $PY -m navmodels.evaluate --flight flight --eval data/eval --ablation-rgb runs/rgb runs/rgb_lstm --ablation-cnn runs/fused7_r20

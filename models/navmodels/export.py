@@ -1,16 +1,19 @@
 """Export of the trained flight network to ONNX (opset 17, concrete shapes), with golden vectors
 recorded by onnxruntime and a manifest (DESIGN section 8).
 
-  python -m navmodels.export --frame runs/fused --recurrent runs/fused_lstm --out flight
+  ../target/release/sim-feeder target-model --out runs/target.ply --force
+  python -m navmodels.export --frame runs/fused --recurrent runs/fused_lstm --target-ply runs/target.ply --out flight
 
 Files: rgb.onnx, depth.onnx, recurrent.onnx, one <name>.npz of golden vectors per file (arrays
-named after that model's inputs and outputs), manifest.toml.
+named after that model's inputs and outputs), target.ply (a copy of --target-ply, the target
+mesh for the node's refinement; navmodels/target.py checks it), manifest.toml.
 """
 
 import argparse
 import hashlib
 import json
 import os
+import shutil
 
 import numpy as np
 import onnxruntime as ort
@@ -18,6 +21,7 @@ import torch
 from PIL import Image
 from torch import nn
 
+from . import target
 from .net import DEPTH_SCALE, DEPTH_SHAPE, RGB_MEAN, RGB_SHAPE, RGB_STD, T_MEAN, T_STD, Recurrent, parameter_count
 
 # backbone inputs after the node's 2x2 reduction
@@ -284,6 +288,8 @@ def write_manifest(folder, export, results, provenance):
         "std_m = " + toml_value(list(T_STD)),
         'note = "inside recurrent.onnx: pose12 is already in metres"',
     ]
+    if export.get("target"):
+        lines += [""] + target.manifest_lines(export["target"])
     for key in ("rgb", "depth", "recurrent"):
         f = files[key]
         lines += ["", f"[files.{key}]", "file = " + toml_value(f["file"]), "sha256 = " + toml_value(f["sha256"]),
@@ -376,17 +382,31 @@ def main():
     p.add_argument("--frame", required=True)
     p.add_argument("--recurrent", required=True)
     p.add_argument("--eval", default="data/eval")
+    p.add_argument("--target-ply", metavar="PATH",
+                   help="target model from `sim-feeder target-model`: copied into --out as target.ply, listed in [target]")
     p.add_argument("--out", required=True)
     a = p.parse_args()
     torch.set_num_threads(2)
+    target_entry = None
+    if a.target_ply:
+        target.read(a.target_ply)  # refuse a bad file before the export starts
     files = export_set(a.frame, a.recurrent, a.out, golden_frames(a.eval))
-    with open(os.path.join(a.out, "export.json"), "w") as f:
-        json.dump({"files": files, "frame_run": a.frame, "recurrent_run": a.recurrent}, f, indent=1)
     export = {"files": files, "frame_run": a.frame, "recurrent_run": a.recurrent}
+    if a.target_ply:
+        dest = os.path.join(a.out, "target.ply")
+        if not (os.path.exists(dest) and os.path.samefile(a.target_ply, dest)):
+            shutil.copyfile(a.target_ply, dest)
+        target_entry = target.manifest_entry(dest)
+        export["target"] = target_entry
+    else:
+        print("no --target-ply: the manifest gets no [target] (the node's refinement needs one)")
+    with open(os.path.join(a.out, "export.json"), "w") as f:
+        json.dump(export, f, indent=1)
     # a manifest now (evaluation pending); navmodels.evaluate rewrites it with the results
     write_manifest(a.out, export, {"flight": {}, "ablation": {}}, provenance(a.out, export))
     total = sum(d["parameters"] for d in files.values())
-    print(f"exported {', '.join(d['file'] for d in files.values())} to {a.out}: {total} parameters")
+    names = [d["file"] for d in files.values()] + (["target.ply"] if target_entry else [])
+    print(f"exported {', '.join(names)} to {a.out}: {total} parameters")
 
 
 if __name__ == "__main__":

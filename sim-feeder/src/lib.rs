@@ -9,7 +9,8 @@
 //! module, DESIGN §10), writes `poses.csv`, `metrics.json` and `report.html`, and checks the
 //! criteria; a campaign does that for many runs. [`dataset`] writes training data for `models/`
 //! from the same renderer; [`import`] turns a folder of images, depth maps and poses into a
-//! recording.
+//! recording; [`target_model`] writes the target mesh as the PLY file the node's refinement
+//! registers against.
 //!
 //! Public here is what the `sim-feeder` binary (its `cli` modules, one per subcommand), the
 //! tests, the benches and the other crates of the workspace use; the renderer's parts (mesh,
@@ -31,6 +32,7 @@ pub mod replay;
 pub mod run;
 pub mod scenario;
 pub mod score;
+pub mod target_model;
 
 mod background;
 mod mesh;

@@ -8,6 +8,7 @@ mod info;
 mod render;
 mod replay;
 mod score;
+mod target_model;
 
 use std::process::ExitCode;
 
@@ -43,6 +44,8 @@ enum Command {
     Hil(Box<hil::HilArgs>),
     /// Score a poses.csv (as written by `hil`).
     Score(score::ScoreArgs),
+    /// Write the target mesh (built-in mock-up or an OBJ) as a binary PLY for the node's refinement.
+    TargetModel(target_model::TargetModelArgs),
 }
 
 impl Cli {
@@ -58,6 +61,7 @@ impl Cli {
             Command::Info(a) => info::run(a),
             Command::Hil(a) => hil::run(*a, quiet),
             Command::Score(a) => score::run(a),
+            Command::TargetModel(a) => target_model::run(a),
         }
     }
 }
