@@ -35,6 +35,13 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
             f.flops as f64 / 1e6
         );
     }
+    match &manifest.target {
+        Some(t) => println!(
+            "  {:<10} {} sha256 ok; mesh {} at scale {}, {} vertices, {} faces",
+            "target", t.file, t.mesh, t.scale, t.vertices, t.faces
+        ),
+        None => println!("  {:<10} none (refinement needs one)", "target"),
+    }
     println!(
         "camera     rgb {}x{}, depth {}x{} (matches the model inputs)",
         cfg.camera.rgb_width,
@@ -59,6 +66,39 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
         cfg.tracker.max_gap_ms,
         cfg.tracker.max_recomputes
     );
+    let r = &cfg.refine;
+    if r.enabled {
+        println!(
+            "refine     on: {}{}; {} iterations at most; depth σ {} m·z², edges σ {} px searched ±{} px every {} px; \
+             fit gate ≥ {} depth / ≥ {} edge inliers, RMS ≤ {}σ, correction ≤ {}° / {} m; network prior σ {:?}° {:?} m; \
+             covariance × {}",
+            if r.depth_term { "depth" } else { "" },
+            if r.image_term {
+                if r.depth_term {
+                    " + image edges"
+                } else {
+                    "image edges"
+                }
+            } else {
+                ""
+            },
+            r.max_iterations,
+            r.depth_sigma_per_m2,
+            r.edge_sigma_px,
+            r.edge_search_px,
+            r.edge_step_px,
+            r.min_depth_inliers,
+            r.min_edge_inliers,
+            r.max_rms_sigmas,
+            r.max_correction_deg,
+            r.max_correction_m,
+            r.prior_sigma_rot_deg,
+            r.prior_sigma_t_m,
+            r.covariance_scale
+        );
+    } else {
+        println!("refine     off: the network's poses are published, with its measured covariance");
+    }
     let ipc = crate::node::ipc_config(&cfg);
     println!(
         "timing     {:?} pacing, deadline {} ms, health every {} ms; {} backbone thread(s); iceoryx2 prefix {}",

@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use nav_pipeline::config::{
-    CameraConfig, GateConfig, PipelineConfig, ThreadsConfig, TrackerConfig, ValidationConfig,
-    positive,
+    CameraConfig, GateConfig, PipelineConfig, RefineConfig, ThreadsConfig, TrackerConfig,
+    ValidationConfig, positive,
 };
 use serde::Deserialize;
 
@@ -155,6 +155,9 @@ pub struct Config {
     pub timing: TimingConfig,
     /// Threads.
     pub threads: ThreadsConfig,
+    /// Refinement against the target model (off when absent).
+    #[serde(default)]
+    pub refine: RefineConfig,
     /// Services.
     #[serde(default)]
     pub services: ServicesConfig,
@@ -210,6 +213,7 @@ impl Config {
             gate: self.gate,
             tracker: self.tracker,
             threads: self.threads.clone(),
+            refine: self.refine,
         }
     }
 

@@ -175,7 +175,8 @@ fn bench_json_has_the_keys_scripts_read_and_the_budget_sets_the_exit_code() {
             "rgb_backbone",
             "depth_backbone",
             "recurrent",
-            "gate"
+            "gate",
+            "refine"
         ]
     );
     for k in ["p50_us", "p99_us", "p999_us", "max_us"] {

@@ -54,7 +54,7 @@ pub enum ScenarioKind {
 
 impl ScenarioKind {
     /// All scenarios, in a fixed order.
-    pub(crate) const ALL: [ScenarioKind; 5] = [
+    pub const ALL: [ScenarioKind; 5] = [
         ScenarioKind::Approach,
         ScenarioKind::ApproachEarth,
         ScenarioKind::Tumble,

@@ -10,10 +10,17 @@
 //! binned by range; counts per mode; reject and recompute rates; latency p50 / p99 / max.
 //! Pose scores are over valid frames only, with their count. Percentiles are nearest rank, from
 //! `nav-stats`.
+//!
+//! The refinement and the covariance: the fraction of valid frames the node flagged refined, and
+//! the calibration of its covariance Σ (6×6: a small rotation vector δθ in the camera frame with
+//! R_true = exp([δθ]×)·R_est, rad², then t, m²) by the normalised estimation error squared
+//! NEES = eᵀ Σ⁻¹ e, e = (log(R_true·R_estᵀ), t_true − t_est), over the valid frames whose Σ is
+//! finite and positive definite ([`nees`]). For a calibrated Σ the NEES follows χ² with 6 degrees
+//! of freedom: mean 6, and 95 % of frames at or below [`NEES_CHI2_6_95`].
 
 use std::path::Path;
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Matrix6, Quaternion, UnitQuaternion, Vector3, Vector6};
 use serde::Serialize;
 
 /// Default SPEED+ translation threshold: a normalised e_t below it counts as zero.
@@ -22,8 +29,13 @@ pub const DEFAULT_SPEEDPLUS_E_T: f64 = 0.002173;
 /// Default SPEED+ orientation threshold, degrees: an e_q below it counts as zero.
 pub const DEFAULT_SPEEDPLUS_E_Q_DEG: f64 = 0.169;
 
-/// Columns of `poses.csv` (DESIGN §11).
-pub(crate) const POSES_COLUMNS: [&str; 19] = [
+/// The 95 % quantile of χ² with 6 degrees of freedom: a calibrated covariance has about 95 % of
+/// the frames' NEES at or below it.
+pub const NEES_CHI2_6_95: f64 = 12.591587243743977;
+
+/// Columns of `poses.csv` (DESIGN §11's, then the refinement's: `refined` and the covariance's
+/// diagonal, rad² then m²).
+pub(crate) const POSES_COLUMNS: [&str; 26] = [
     "seq",
     "t_ns",
     "mode",
@@ -43,7 +55,17 @@ pub(crate) const POSES_COLUMNS: [&str; 19] = [
     "true_qy",
     "true_qz",
     "latency_us",
+    "refined",
+    "cov_rx",
+    "cov_ry",
+    "cov_rz",
+    "cov_tx",
+    "cov_ty",
+    "cov_tz",
 ];
+
+/// The columns every `poses.csv` has (DESIGN §11); files written before the refinement end there.
+const POSES_COLUMNS_V1: usize = 19;
 
 /// Mode names as written in `poses.csv`, indexed by `NAV_MODE_*`.
 pub(crate) const MODE_NAMES: [&str; 4] = ["ACQUIRING", "TRACKING", "COASTING", "LOST"];
@@ -73,6 +95,23 @@ pub struct FrameRecord {
     pub rejected: bool,
     /// Recomputes for this frame.
     pub recomputes: u32,
+    /// The node flagged the pose refined against the target model (`NAV_POSE_FLAG_REFINED`).
+    pub refined: bool,
+    /// The node's covariance, row-major 6×6: δθ (rad², camera frame, R_true = exp([δθ]×)·R_est),
+    /// then t (m²). +∞ on the diagonal for an invalid pose; read back from `poses.csv` only the
+    /// diagonal is known (off-diagonal 0), NaN for a file without it.
+    pub covariance: [[f64; 6]; 6],
+}
+
+/// Which part of the covariance the NEES used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum NeesCovariance {
+    /// The full 6×6 matrix (a HIL run, from the node's poses).
+    #[default]
+    Full,
+    /// Its diagonal only (`sim-feeder score` from a `poses.csv`, which carries the diagonal).
+    Diagonal,
 }
 
 /// Thresholds of SPEED+.
@@ -174,6 +213,20 @@ pub struct Metrics {
     pub by_range: Vec<RangeBin>,
     /// SPEED+ thresholds used.
     pub speedplus_thresholds: SpeedPlus,
+    /// Valid frames flagged refined.
+    pub refined_frames: u64,
+    /// `refined_frames` over `valid_frames`; `None` (null) without a valid frame.
+    pub refined_fraction: Option<f64>,
+    /// Mean NEES (6 degrees of freedom; near 6 when the covariance is calibrated) over the valid
+    /// frames with a finite, positive-definite covariance; `None` (null) without one.
+    pub nees_mean: Option<f64>,
+    /// Fraction of those frames with NEES ≤ [`NEES_CHI2_6_95`] (about 0.95 when calibrated);
+    /// `None` (null) without one.
+    pub nees_inside_95: Option<f64>,
+    /// Frames the NEES is over.
+    pub nees_frames: u64,
+    /// Whether the NEES used the full covariance or only its diagonal.
+    pub nees_covariance: NeesCovariance,
 }
 
 /// e_t and e_q (rad) of one record.
@@ -185,6 +238,30 @@ pub(crate) fn errors(r: &FrameRecord) -> (f64, f64) {
     // |<a, b>| makes the sign of either quaternion irrelevant
     let dot = (a.coords.dot(&b.coords)).abs().min(1.0);
     (e_t, 2.0 * dot.acos())
+}
+
+/// The pose error e = (log(R_true·R_estᵀ) (rad, camera frame), t_true − t_est (m)) of a record:
+/// the δθ of its covariance, so R_true = exp([δθ]×)·R_est.
+pub(crate) fn pose_error(r: &FrameRecord) -> Vector6<f64> {
+    let q = |v: [f64; 4]| UnitQuaternion::from_quaternion(Quaternion::new(v[0], v[1], v[2], v[3]));
+    // scaled_axis takes the shorter way round, so the sign of either quaternion does not matter
+    let rot = (q(r.true_q) * q(r.est_q).inverse()).scaled_axis();
+    let dt = Vector3::from(r.true_t) - Vector3::from(r.est_t);
+    Vector6::new(rot.x, rot.y, rot.z, dt.x, dt.y, dt.z)
+}
+
+/// NEES = eᵀ Σ⁻¹ e of a record ([`pose_error`], its covariance Σ); `None` when Σ has a
+/// non-finite entry or is not positive definite (then it is no covariance to check, and has no
+/// inverse or an indefinite one). Σ's symmetric part is used.
+pub fn nees(r: &FrameRecord) -> Option<f64> {
+    if !r.covariance.iter().flatten().all(|v| v.is_finite()) {
+        return None;
+    }
+    let m = Matrix6::from_fn(|i, j| r.covariance[i][j]);
+    let chol = ((m + m.transpose()) * 0.5).cholesky()?;
+    let e = pose_error(r);
+    let v = e.dot(&chol.solve(&e));
+    v.is_finite().then_some(v)
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -251,6 +328,9 @@ pub fn score(records: &[FrameRecord], plus: SpeedPlus, bin_m: f64) -> Metrics {
     let recomputes = records.iter().map(|r| r.recomputes as u64).sum();
     let sum_plus: Vec<f64> = etp.iter().zip(&eqp).map(|(a, b)| a + b).collect();
     let sum: Vec<f64> = et.iter().zip(&eq).map(|(a, b)| a + b).collect();
+    let refined = valid.iter().filter(|r| r.refined).count() as u64;
+    let nees: Vec<f64> = valid.iter().filter_map(|r| nees(r)).collect();
+    let of_nees = |v: f64| (!nees.is_empty()).then_some(v);
     Metrics {
         frames: records.len() as u64,
         valid_frames: valid.len() as u64,
@@ -280,6 +360,14 @@ pub fn score(records: &[FrameRecord], plus: SpeedPlus, bin_m: f64) -> Metrics {
         modes,
         by_range: bins,
         speedplus_thresholds: plus,
+        refined_frames: refined,
+        refined_fraction: (!valid.is_empty()).then(|| refined as f64 / valid.len() as f64),
+        nees_mean: of_nees(mean(&nees)),
+        nees_inside_95: of_nees(
+            nees.iter().filter(|&&v| v <= NEES_CHI2_6_95).count() as f64 / nees.len() as f64,
+        ),
+        nees_frames: nees.len() as u64,
+        nees_covariance: NeesCovariance::Full,
     }
 }
 
@@ -317,6 +405,8 @@ fn poses_row(r: &FrameRecord) -> Vec<String> {
             .map(f64::to_string),
     );
     row.push(r.latency_us.to_string());
+    row.push((r.refined as u8).to_string());
+    row.extend((0..6).map(|k| r.covariance[k][k].to_string()));
     row
 }
 
@@ -335,7 +425,10 @@ pub enum PosesError {
     },
 }
 
-/// Reads `poses.csv` back (rejects and recomputes are not in the file and read as zero).
+/// Reads `poses.csv` back (rejects and recomputes are not in the file and read as zero). The
+/// covariance is its diagonal (off-diagonal 0); a file from before the refinement, without
+/// `refined` and `cov_*`, reads as not refined with a NaN (unknown) diagonal. Of those seven
+/// columns a file has all or none.
 pub fn read_poses_csv(path: &Path) -> Result<Vec<FrameRecord>, PosesError> {
     let bad = |line: u64, message: String| PosesError::Bad {
         path: path.display().to_string(),
@@ -344,14 +437,18 @@ pub fn read_poses_csv(path: &Path) -> Result<Vec<FrameRecord>, PosesError> {
     };
     let mut rdr = csv::Reader::from_path(path).map_err(|e| bad(0, e.to_string()))?;
     let header = rdr.headers().map_err(|e| bad(1, e.to_string()))?.clone();
-    let cols: Vec<usize> = POSES_COLUMNS
+    let find = |c: &str| header.iter().position(|h| h == c);
+    let has_refine = POSES_COLUMNS[POSES_COLUMNS_V1..]
         .iter()
-        .map(|c| {
-            header
-                .iter()
-                .position(|h| h == *c)
-                .ok_or_else(|| bad(1, format!("missing column `{c}`")))
-        })
+        .any(|c| find(c).is_some());
+    let wanted = if has_refine {
+        POSES_COLUMNS.len()
+    } else {
+        POSES_COLUMNS_V1
+    };
+    let cols: Vec<usize> = POSES_COLUMNS[..wanted]
+        .iter()
+        .map(|c| find(c).ok_or_else(|| bad(1, format!("missing column `{c}`"))))
         .collect::<Result<_, _>>()?;
     let mut out = Vec::new();
     for row in rdr.records() {
@@ -376,6 +473,14 @@ pub fn read_poses_csv(path: &Path) -> Result<Vec<FrameRecord>, PosesError> {
                     format!("mode {mode_s:?} is not one of {MODE_NAMES:?}"),
                 )
             })? as u32;
+        let mut covariance = [[0.0; 6]; 6];
+        for (k, c) in covariance.iter_mut().enumerate() {
+            c[k] = if has_refine {
+                num(POSES_COLUMNS_V1 + 1 + k)?
+            } else {
+                f64::NAN
+            };
+        }
         out.push(FrameRecord {
             seq: num(0)? as u64,
             t_ns: num(1)? as u64,
@@ -388,6 +493,8 @@ pub fn read_poses_csv(path: &Path) -> Result<Vec<FrameRecord>, PosesError> {
             latency_us: num(18)? as u32,
             rejected: false,
             recomputes: 0,
+            refined: has_refine && num(POSES_COLUMNS_V1)? != 0.0,
+            covariance,
         });
     }
     Ok(out)
@@ -417,10 +524,23 @@ mod tests {
             latency_us: 1000 + seq as u32,
             rejected: false,
             recomputes: 0,
+            refined: false,
+            covariance: diag(SIGMA2),
         }
     }
 
     const I: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
+
+    /// A covariance's diagonal: 1 mrad² about each axis, 1 cm² along each.
+    const SIGMA2: [f64; 6] = [1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4];
+
+    fn diag(d: [f64; 6]) -> [[f64; 6]; 6] {
+        let mut c = [[0.0; 6]; 6];
+        for k in 0..6 {
+            c[k][k] = d[k];
+        }
+        c
+    }
 
     #[test]
     fn hand_computed_scores() {
@@ -538,15 +658,33 @@ mod tests {
         );
         lost.mode = 3;
         lost.valid = false;
+        lost.covariance = diag([f64::INFINITY; 6]);
         let mut unknown = rec(8, [f64::NAN, 0.0, 1e21], I, [0.0, 0.0, 2.0], I);
         unknown.mode = 9;
+        unknown.refined = true;
+        unknown.covariance = diag([1e-6, 2.5e-7, 0.0001, 0.0004, f64::NAN, 1e21]);
+        unknown.covariance[0][1] = 0.5; // only the diagonal is written
         write_poses_csv(&p, &[lost, unknown]).unwrap();
+        // DESIGN §11's columns and their text as before; the refinement's after `latency_us`
         assert_eq!(
             std::fs::read_to_string(&p).unwrap(),
             "seq,t_ns,mode,valid,est_x,est_y,est_z,est_qw,est_qx,est_qy,est_qz,\
-             true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,latency_us\n\
-             7,700,LOST,0,0.1,-0.25,2,0.9999999,0.0000001,-0,0.000316,0.001,0,1.5,0,1,0,0,1007\n\
-             8,800,UNKNOWN,1,NaN,0,1000000000000000000000,1,0,0,0,0,0,2,1,0,0,0,1008\n"
+             true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,latency_us,\
+             refined,cov_rx,cov_ry,cov_rz,cov_tx,cov_ty,cov_tz\n\
+             7,700,LOST,0,0.1,-0.25,2,0.9999999,0.0000001,-0,0.000316,0.001,0,1.5,0,1,0,0,1007,\
+             0,inf,inf,inf,inf,inf,inf\n\
+             8,800,UNKNOWN,1,NaN,0,1000000000000000000000,1,0,0,0,0,0,2,1,0,0,0,1008,\
+             1,0.000001,0.00000025,0.0001,0.0004,NaN,1000000000000000000000\n"
+        );
+        // and they read back, non-finite values included
+        unknown.mode = 1;
+        write_poses_csv(&p, &[lost, unknown]).unwrap();
+        let back = read_poses_csv(&p).unwrap();
+        assert!(!back[0].refined && back[1].refined);
+        assert!(back[0].covariance[5][5] == f64::INFINITY && back[1].covariance[4][4].is_nan());
+        assert_eq!(
+            (back[1].covariance[0][0], back[1].covariance[0][1]),
+            (1e-6, 0.0)
         );
     }
 
@@ -554,16 +692,16 @@ mod tests {
     fn poses_csv_round_trip() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("poses.csv");
-        let r = vec![rec(
-            0,
-            [0.1, 0.2, 2.0],
-            I,
-            [0.0, 0.0, 2.0],
-            [0.0, 1.0, 0.0, 0.0],
-        )];
+        let mut refined = rec(1, [0.0, 0.0, 2.0], I, [0.0, 0.0, 2.0], I);
+        refined.refined = true;
+        refined.covariance = diag([2e-8, 3e-8, 1e-9, 1e-6, 2e-6, 3e-5]);
+        let r = vec![
+            rec(0, [0.1, 0.2, 2.0], I, [0.0, 0.0, 2.0], [0.0, 1.0, 0.0, 0.0]),
+            refined,
+        ];
         write_poses_csv(&p, &r).unwrap();
         let text = std::fs::read_to_string(&p).unwrap();
-        assert!(text.starts_with("seq,t_ns,mode,valid,est_x,est_y,est_z,est_qw,est_qx,est_qy,est_qz,true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,latency_us\n"));
+        assert!(text.starts_with("seq,t_ns,mode,valid,est_x,est_y,est_z,est_qw,est_qx,est_qy,est_qz,true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,latency_us,refined,cov_rx,cov_ry,cov_rz,cov_tx,cov_ty,cov_tz\n"));
         let back = read_poses_csv(&p).unwrap();
         assert_eq!(back, r);
         std::fs::write(&p, "seq,t_ns\n1,2\n").unwrap();
@@ -572,6 +710,214 @@ mod tests {
                 .unwrap_err()
                 .to_string()
                 .contains("missing column `mode`")
+        );
+        // of the refinement's columns a file has all or none
+        let v1 = "seq,t_ns,mode,valid,est_x,est_y,est_z,est_qw,est_qx,est_qy,est_qz,true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,latency_us";
+        std::fs::write(
+            &p,
+            format!("{v1},refined\n0,0,TRACKING,1,0,0,2,1,0,0,0,0,0,2,1,0,0,0,5,1\n"),
+        )
+        .unwrap();
+        let e = read_poses_csv(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("line 1") && e.contains("missing column `cov_rx`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_poses_csv_from_before_the_refinement_reads_as_unrefined_with_unknown_covariance() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("poses.csv");
+        std::fs::write(
+            &p,
+            "seq,t_ns,mode,valid,est_x,est_y,est_z,est_qw,est_qx,est_qy,est_qz,\
+             true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,latency_us\n\
+             3,300,TRACKING,1,0.1,0,2,1,0,0,0,0,0,2,1,0,0,0,900\n",
+        )
+        .unwrap();
+        let back = read_poses_csv(&p).unwrap();
+        let mut want = rec(3, [0.1, 0.0, 2.0], I, [0.0, 0.0, 2.0], I);
+        want.latency_us = 900;
+        let got = back[0];
+        assert!(!got.refined);
+        for i in 0..6 {
+            for j in 0..6 {
+                let c = got.covariance[i][j];
+                assert!(
+                    if i == j { c.is_nan() } else { c == 0.0 },
+                    "[{i}][{j}] = {c}"
+                );
+            }
+        }
+        assert_eq!(
+            FrameRecord {
+                covariance: want.covariance,
+                ..got
+            },
+            want
+        );
+        // scored, the old columns' metrics as ever, and no NEES (null, not 0)
+        let m = score(&back, SpeedPlus::default(), RANGE_BIN_M);
+        assert!((m.e_t_mean - 0.05).abs() < 1e-12);
+        assert_eq!((m.refined_frames, m.refined_fraction), (0, Some(0.0)));
+        assert_eq!(
+            (m.nees_frames, m.nees_mean, m.nees_inside_95),
+            (0, None, None)
+        );
+        let json = serde_json::to_string(&m).unwrap();
+        assert!(
+            json.contains("\"nees_mean\":null") && json.contains("\"nees_inside_95\":null"),
+            "{json}"
+        );
+    }
+
+    /// A record whose true pose is `R_true = exp([δθ]×)·R_est` with the estimate at R_est = the
+    /// quaternion `est_q`, t_true = t_est + dt.
+    fn with_error(est_q: [f64; 4], dtheta: [f64; 3], dt: [f64; 3]) -> FrameRecord {
+        let est = UnitQuaternion::from_quaternion(Quaternion::new(
+            est_q[0], est_q[1], est_q[2], est_q[3],
+        ));
+        let truth = UnitQuaternion::from_scaled_axis(Vector3::from(dtheta)) * est;
+        let est_t = [0.05, -0.1, 2.0];
+        let c = truth.coords; // (x, y, z, w)
+        rec(
+            0,
+            est_t,
+            est_q,
+            [est_t[0] + dt[0], est_t[1] + dt[1], est_t[2] + dt[2]],
+            [c[3], c[0], c[1], c[2]],
+        )
+    }
+
+    #[test]
+    fn nees_of_a_known_error_and_a_known_covariance() {
+        // δθ = (0, 0, 2 mrad) in the camera frame, dt = (-1 cm, 2 cm, 0): with σ² = 1 mrad², 1 cm²
+        // on every axis the NEES is 4 + 1 + 4
+        let r = with_error(I, [0.0, 0.0, 0.002], [-0.01, 0.02, 0.0]);
+        let e = pose_error(&r);
+        assert!(
+            (e - Vector6::new(0.0, 0.0, 0.002, -0.01, 0.02, 0.0)).norm() < 1e-12,
+            "{e}"
+        );
+        assert!((nees(&r).unwrap() - 9.0).abs() < 1e-9);
+        // each axis weighed by its own variance: rx, ry loose, rz tight; tx tight, ty loose
+        let mut r2 = r;
+        r2.covariance = diag([1.0, 1.0, 4e-6, 1e-4, 4e-4, 1.0]);
+        assert!((nees(&r2).unwrap() - (1.0 + 1.0 + 1.0)).abs() < 1e-9);
+        // δθ is in the camera frame (left of R_est): with R_est 90° about x, the same δθ about
+        // camera z is not mistaken for one about the target's axes
+        let h = std::f64::consts::FRAC_PI_4;
+        let mut turned = with_error([h.cos(), h.sin(), 0.0, 0.0], [0.0, 0.0, 0.002], [0.0; 3]);
+        turned.covariance = diag([1.0, 1.0, 1e-6, 1.0, 1.0, 1.0]);
+        assert!((nees(&turned).unwrap() - 4.0).abs() < 1e-9);
+        // a full matrix: t_x and t_y correlated, Σ_xy = [[2, 1], [1, 2]] cm², e = (1, 1) cm:
+        // eᵀ Σ⁻¹ e = (2 − 1 − 1 + 2) / 3
+        let mut corr = with_error(I, [0.0; 3], [0.01, 0.01, 0.0]);
+        corr.covariance = diag([1e-6, 1e-6, 1e-6, 2e-4, 2e-4, 1e-4]);
+        corr.covariance[3][4] = 1e-4;
+        corr.covariance[4][3] = 1e-4;
+        assert!((nees(&corr).unwrap() - 2.0 / 3.0).abs() < 1e-9);
+        // the quaternions' signs do not matter
+        let mut neg = r;
+        neg.est_q = neg.est_q.map(|v| -v);
+        neg.true_q = neg.true_q.map(|v| -v);
+        assert!((nees(&neg).unwrap() - 9.0).abs() < 1e-9);
+        neg.true_q = r.true_q;
+        assert!((nees(&neg).unwrap() - 9.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn nees_and_refined_metrics_leave_out_unusable_covariances_and_invalid_frames() {
+        let good = with_error(I, [0.0, 0.0, 0.002], [-0.01, 0.02, 0.0]); // NEES 9
+        let mut far = with_error(I, [0.004, 0.0, 0.0], [0.0, 0.0, 0.02]); // NEES 16 + 4
+        far.refined = true;
+        let mut inf = good;
+        inf.covariance = diag([f64::INFINITY; 6]);
+        let mut nan = good;
+        nan.covariance[2][5] = f64::NAN;
+        nan.refined = true;
+        let mut singular = good;
+        singular.covariance[3][3] = 0.0;
+        let mut indefinite = good;
+        indefinite.covariance[4][4] = -1e-4;
+        let mut invalid = far;
+        invalid.valid = false;
+        let recs = [good, far, inf, nan, singular, indefinite, invalid];
+        for r in &recs[2..6] {
+            assert_eq!(nees(r), None, "{:?}", r.covariance);
+        }
+        let m = score(&recs, SpeedPlus::default(), RANGE_BIN_M);
+        assert_eq!((m.valid_frames, m.nees_frames), (6, 2));
+        assert!((m.nees_mean.unwrap() - (9.0 + 20.0) / 2.0).abs() < 1e-9);
+        assert_eq!(m.nees_inside_95, Some(0.5));
+        // refined: valid frames flagged so (the invalid one is not counted), over valid frames
+        assert_eq!(m.refined_frames, 2);
+        assert!((m.refined_fraction.unwrap() - 2.0 / 6.0).abs() < 1e-12);
+        assert_eq!(m.nees_covariance, NeesCovariance::Full);
+        // no valid frame: both undefined
+        let none = score(&[invalid], SpeedPlus::default(), RANGE_BIN_M);
+        assert_eq!(
+            (none.refined_fraction, none.nees_mean, none.nees_inside_95),
+            (None, None, None)
+        );
+        assert_eq!((none.refined_frames, none.nees_frames), (0, 0));
+    }
+
+    #[test]
+    fn metrics_json_keeps_its_keys_in_order_and_appends_the_refinements() {
+        let m = score(
+            &[with_error(I, [0.0, 0.0, 0.002], [-0.01, 0.02, 0.0])],
+            SpeedPlus::default(),
+            RANGE_BIN_M,
+        );
+        let json = serde_json::to_string_pretty(&m).unwrap();
+        let keys: Vec<&str> = json
+            .lines()
+            .filter_map(|l| l.strip_prefix("  \""))
+            .filter_map(|l| l.split_once('"').map(|(k, _)| k))
+            .collect();
+        assert_eq!(
+            keys,
+            [
+                // DESIGN §11, then the earlier additions, unchanged
+                "frames",
+                "valid_frames",
+                "speed_score",
+                "speedplus_score",
+                "e_t_mean",
+                "e_q_mean_deg",
+                "e_q_p95_deg",
+                "rmse_m",
+                "drift_rss_m",
+                "rejects",
+                "recomputes",
+                "deadline_misses",
+                "latency_us",
+                "e_q_max_deg",
+                "valid_fraction",
+                "reject_rate",
+                "recompute_rate",
+                "modes",
+                "by_range",
+                "speedplus_thresholds",
+                // the refinement's
+                "refined_frames",
+                "refined_fraction",
+                "nees_mean",
+                "nees_inside_95",
+                "nees_frames",
+                "nees_covariance",
+            ]
+        );
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        assert_eq!(v["nees_covariance"], "full");
+        assert_eq!(v["nees_frames"], 1);
+        assert!((v["nees_mean"].as_f64().unwrap() - 9.0).abs() < 1e-9);
+        assert_eq!(v["nees_inside_95"], 1.0);
+        assert_eq!(
+            (v["refined_frames"].clone(), v["refined_fraction"].clone()),
+            (0.into(), 0.0.into())
         );
     }
 }

@@ -218,3 +218,245 @@ fn a_folder_of_images_depth_and_poses_imports_into_a_recording() {
     ]);
     refused(&o, &["poses.csv", "missing column `rgb`"]);
 }
+
+#[test]
+fn target_model_writes_the_mockup_and_a_scaled_obj_and_refuses_to_overwrite() {
+    use ply_rs_bw::parser::Parser;
+    use ply_rs_bw::ply::{DefaultElement, Property};
+
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("target.ply");
+    let o = sim_feeder(&["target-model", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(line.lines().count(), 1, "{line}");
+    for needle in ["jason1-mockup", "vertices", "faces", "bounding box", " m\n"] {
+        assert!(line.contains(needle), "`{needle}` not in: {line}");
+    }
+    assert!(!dir.path().join("target.ply.partial").exists());
+    let first = std::fs::read(&out).unwrap();
+    refused(
+        &sim_feeder(&["target-model", "--out", out.to_str().unwrap()]),
+        &["target.ply", "already exists", "--force"],
+    );
+    let o = sim_feeder(&["target-model", "--out", out.to_str().unwrap(), "--force"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        first,
+        "a second write differs"
+    );
+
+    // a cube of 200 mm side in millimetres, one quad a face (OBJ faces are triangulated)
+    let obj = dir.path().join("cube.obj");
+    std::fs::write(
+        &obj,
+        "v -100 -100 -100\nv 100 -100 -100\nv 100 100 -100\nv -100 100 -100\n\
+         v -100 -100 100\nv 100 -100 100\nv 100 100 100\nv -100 100 100\n\
+         f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 3 4 8 7\nf 2 3 7 6\nf 1 5 8 4\n",
+    )
+    .unwrap();
+    let cube = dir.path().join("cube.ply");
+    let o = sim_feeder(&[
+        "target-model",
+        "--mesh",
+        obj.to_str().unwrap(),
+        "--mesh-scale",
+        "0.001",
+        "--out",
+        cube.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        line.contains("cube.obj") && line.contains("24 vertices, 12 faces"),
+        "{line}"
+    );
+    assert!(
+        line.contains("x [-0.1000, 0.1000] y [-0.1000, 0.1000] z [-0.1000, 0.1000] m"),
+        "{line}"
+    );
+    let ply = Parser::<DefaultElement>::new()
+        .read_ply(&mut std::fs::File::open(&cube).unwrap())
+        .unwrap();
+    assert_eq!(
+        ply.header.comments,
+        ["nav target model cube.obj; metres; target frame R (DESIGN 4); scale 0.001"]
+    );
+    let verts = &ply.payload["vertex"];
+    assert_eq!((verts.len(), ply.payload["face"].len()), (24, 12));
+    for v in verts {
+        for k in ["x", "y", "z"] {
+            let Some(Property::Float(c)) = v.get(k) else {
+                panic!("{k}: {v:?}")
+            };
+            assert!((c.abs() - 0.1).abs() < 1e-7, "{k} = {c}");
+        }
+    }
+
+    refused(
+        &sim_feeder(&[
+            "target-model",
+            "--mesh",
+            obj.to_str().unwrap(),
+            "--mesh-scale",
+            "0",
+            "--out",
+            dir.path().join("neg.ply").to_str().unwrap(),
+        ]),
+        &["mesh scale 0 is not a positive"],
+    );
+    refused(
+        &sim_feeder(&[
+            "target-model",
+            "--mesh",
+            "/nonexistent/sat.obj",
+            "--out",
+            dir.path().join("x.ply").to_str().unwrap(),
+        ]),
+        &["/nonexistent/sat.obj", "not found"],
+    );
+    refused(
+        &sim_feeder(&[
+            "target-model",
+            "--out",
+            dir.path().join("target.obj").to_str().unwrap(),
+        ]),
+        &["target.obj", ".ply"],
+    );
+}
+
+const POSES_V1: &str = "seq,t_ns,mode,valid,est_x,est_y,est_z,est_qw,est_qx,est_qy,est_qz,\
+                        true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,latency_us";
+
+fn score_json(poses: &Path) -> (serde_json::Value, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_sim-feeder"))
+        .arg("score")
+        .arg(poses)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    // stdout is the metrics alone, JSON
+    (serde_json::from_slice(&o.stdout).unwrap(), stderr(&o))
+}
+
+#[test]
+fn score_takes_the_nees_from_the_diagonal_and_reads_old_poses_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("poses.csv");
+    // frame 0: refined, 1 cm off in x with 1 cm² variance (NEES 1); frame 1: not refined, 2 mrad
+    // about z with 1 mrad² (NEES 4); frame 2: invalid (∞ variance; not scored); frame 3: valid
+    // with an unknown covariance (NaN; left out of the NEES)
+    let h = 0.001f64; // half of 2 mrad
+    std::fs::write(
+        &p,
+        format!(
+            "{POSES_V1},refined,cov_rx,cov_ry,cov_rz,cov_tx,cov_ty,cov_tz\n\
+             0,0,TRACKING,1,0.01,0,2,1,0,0,0,0,0,2,1,0,0,0,900,1,1,1,1,0.0001,1,1\n\
+             1,1,TRACKING,1,0,0,2,{},0,0,{},0,0,2,1,0,0,0,900,0,1,1,0.000001,1,1,1\n\
+             2,2,LOST,0,0,0,0,1,0,0,0,0,0,2,1,0,0,0,900,0,inf,inf,inf,inf,inf,inf\n\
+             3,3,TRACKING,1,0,0,2,1,0,0,0,0,0,2,1,0,0,0,900,0,NaN,NaN,NaN,NaN,NaN,NaN\n",
+            h.cos(),
+            h.sin()
+        ),
+    )
+    .unwrap();
+    let (m, err) = score_json(&p);
+    assert_eq!(
+        (m["frames"].clone(), m["valid_frames"].clone()),
+        (4.into(), 3.into())
+    );
+    assert_eq!(m["refined_frames"], 1);
+    assert!((m["refined_fraction"].as_f64().unwrap() - 1.0 / 3.0).abs() < 1e-12);
+    assert_eq!(m["nees_frames"], 2);
+    assert!((m["nees_mean"].as_f64().unwrap() - 2.5).abs() < 1e-6, "{m}");
+    assert_eq!(m["nees_inside_95"], 1.0);
+    assert_eq!(m["nees_covariance"], "diagonal");
+    assert!(
+        err.contains("diagonal only") && err.contains("2 of 3 valid frames"),
+        "{err}"
+    );
+
+    // a file from before the refinement: scored as ever, not refined, NEES undefined (null)
+    std::fs::write(
+        &p,
+        format!("{POSES_V1}\n0,0,TRACKING,1,0.01,0,2,1,0,0,0,0,0,2,1,0,0,0,900\n"),
+    )
+    .unwrap();
+    let (m, err) = score_json(&p);
+    assert!(
+        (m["e_t_mean"].as_f64().unwrap() - 0.005).abs() < 1e-12,
+        "{m}"
+    );
+    assert_eq!(
+        (m["refined_frames"].clone(), m["refined_fraction"].clone()),
+        (0.into(), 0.0.into())
+    );
+    assert!(
+        m["nees_mean"].is_null() && m["nees_inside_95"].is_null(),
+        "{m}"
+    );
+    assert_eq!(m["nees_frames"], 0);
+    assert!(err.contains("undefined (null)"), "{err}");
+}
+
+#[test]
+fn hil_takes_the_refinement_criteria_as_flags_and_in_criteria_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let help = sim_feeder(&["hil", "--help"]);
+    let text = String::from_utf8_lossy(&help.stdout);
+    assert!(
+        text.contains("--min-refined-fraction") && text.contains("--max-nees-mean"),
+        "{text}"
+    );
+    // the flags parse: what stops this run is the missing recording
+    let out = dir.path().join("run");
+    let o = sim_feeder(&[
+        "hil",
+        "--recording",
+        "/nonexistent/r.mcap",
+        "--attach",
+        "--min-refined-fraction",
+        "0.9",
+        "--max-nees-mean",
+        "8",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    refused(&o, &["/nonexistent/r.mcap"]);
+    // a value that is no number is a usage error (clap's exit code 2)
+    let o = sim_feeder(&[
+        "hil",
+        "--recording",
+        "/nonexistent/r.mcap",
+        "--attach",
+        "--max-nees-mean",
+        "many",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--max-nees-mean") && stderr(&o).contains("'many'"),
+        "{}",
+        stderr(&o)
+    );
+    // a criteria file with the keys reads; a wrong value is named
+    let c = dir.path().join("criteria.toml");
+    std::fs::write(&c, "min_refined_fraction = 0.9\nmax_nees_mean = 8.0\n").unwrap();
+    let args = |c: &Path| {
+        sim_feeder(&[
+            "hil",
+            "--recording",
+            "/nonexistent/r.mcap",
+            "--attach",
+            "--criteria",
+            c.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    refused(&args(&c), &["/nonexistent/r.mcap"]);
+    std::fs::write(&c, "max_nees_mean = \"eight\"\n").unwrap();
+    refused(&args(&c), &["criteria.toml", "max_nees_mean"]);
+}

@@ -77,7 +77,8 @@ fn a_short_hil_run_writes_its_evidence_and_meets_the_scenarios_accuracy() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "seq,t_ns,mode,valid,est_x,est_y,est_z,est_qw,est_qx,est_qy,est_qz,true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,latency_us"
+        "seq,t_ns,mode,valid,est_x,est_y,est_z,est_qw,est_qx,est_qy,est_qz,true_x,true_y,true_z,true_qw,true_qx,true_qy,true_qz,latency_us,\
+         refined,cov_rx,cov_ry,cov_rz,cov_tx,cov_ty,cov_tz"
     );
     assert_eq!(lines.count(), 40, "one row per frame");
     let m = metrics(&out);
@@ -98,6 +99,18 @@ fn a_short_hil_run_writes_its_evidence_and_meets_the_scenarios_accuracy() {
     ] {
         assert!(!m[key].is_null(), "metrics.json lacks `{key}`");
     }
+    // the refinement's keys (the fraction and the NEES are null when undefined)
+    for key in [
+        "refined_frames",
+        "refined_fraction",
+        "nees_mean",
+        "nees_inside_95",
+        "nees_frames",
+        "nees_covariance",
+    ] {
+        assert!(m.get(key).is_some(), "metrics.json lacks `{key}`");
+    }
+    assert_eq!(m["nees_covariance"], "full");
     assert_eq!(m["frames"], 40);
     assert!(m["latency_us"]["p99"].as_f64().unwrap() > 0.0);
     assert!(m["valid_frames"].as_u64().unwrap() >= 30, "{m}");
@@ -120,6 +133,8 @@ fn a_short_hil_run_writes_its_evidence_and_meets_the_scenarios_accuracy() {
         .unwrap();
     let rescored: serde_json::Value = serde_json::from_slice(&s.stdout).unwrap();
     assert_eq!(rescored["speed_score"], m["speed_score"]);
+    assert_eq!(rescored["refined_frames"], m["refined_frames"]);
+    assert_eq!(rescored["nees_covariance"], "diagonal");
 }
 
 #[test]

@@ -55,6 +55,11 @@ class PoseEstimate(ctypes.Structure):
         ("det_r", f64),
         ("latency_us", u32 * NUMBERS["NAV_STAGE_COUNT"]),
         ("model_id", u64),
+        ("covariance", f64 * 6 * 6),
+        ("refine_status", u32),
+        ("refine_iterations", u32),
+        ("depth_inliers", u32),
+        ("edge_inliers", u32),
     ]
 
     @staticmethod
@@ -117,10 +122,13 @@ def main():
                 print(f"skipping a pose of layout version {pose.layout_version}", file=sys.stderr)
                 continue
             valid = "valid" if pose.flags & NUMBERS["NAV_POSE_FLAG_VALID"] else "invalid"
+            if pose.flags & NUMBERS["NAV_POSE_FLAG_REFINED"]:
+                valid += " refined"
             print(
                 f"pose seq={pose.seq} t_ns={pose.t_ns} mode={MODES.get(pose.mode, pose.mode)} {valid} "
                 f"t=({pose.t[0]:.3f}, {pose.t[1]:.3f}, {pose.t[2]:.3f}) m "
                 f"q=({pose.q[0]:.4f}, {pose.q[1]:.4f}, {pose.q[2]:.4f}, {pose.q[3]:.4f}) "
+                f"sigma_t_z={pose.covariance[5][5] ** 0.5:.4f} m "
                 f"latency={pose.latency_us[NUMBERS['NAV_STAGE_TOTAL']]} us",
                 flush=True,
             )

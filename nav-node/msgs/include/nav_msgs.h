@@ -13,7 +13,7 @@
  * Version of the layouts in this crate; every payload carries it in `layout_version`.
  * A receiver rejects a payload whose version differs from its own.
  */
-#define NAV_LAYOUT_VERSION 1
+#define NAV_LAYOUT_VERSION 2
 
 /**
  * Frames service QoS: samples a subscriber buffers before a publisher's backpressure applies.
@@ -117,6 +117,58 @@
 #define NAV_POSE_FLAG_FRAME_REJECTED (1 << 4)
 
 /**
+ * [`PoseEstimate::flags`]: the pose was refined against the target model and passed the fit
+ * gate (see `refine_status`); without it a valid pose is the network's estimate.
+ */
+#define NAV_POSE_FLAG_REFINED (1 << 5)
+
+/**
+ * Refinement outcome: not tried (refinement off, or no accepted estimate to refine).
+ */
+#define NAV_REFINE_NOT_TRIED 0
+
+/**
+ * Refinement outcome: refined; the published pose and covariance are the refinement's.
+ */
+#define NAV_REFINE_OK 1
+
+/**
+ * Refinement outcome: too few depth pixels matched the model.
+ */
+#define NAV_REFINE_FEW_DEPTH 2
+
+/**
+ * Refinement outcome: too few model edges matched image edges.
+ */
+#define NAV_REFINE_FEW_EDGES 3
+
+/**
+ * Refinement outcome: the residuals are too large for their noise.
+ */
+#define NAV_REFINE_RESIDUALS 4
+
+/**
+ * Refinement outcome: the refined pose moved too far from the network's.
+ */
+#define NAV_REFINE_CORRECTION 5
+
+/**
+ * Refinement outcome: it did not converge within the iteration limit.
+ */
+#define NAV_REFINE_NOT_CONVERGED 6
+
+/**
+ * Refinement outcome: the problem is degenerate (the measurements do not fix all six degrees
+ * of freedom, or the frame's intrinsics are unusable).
+ */
+#define NAV_REFINE_DEGENERATE 7
+
+/**
+ * Number of slots in [`NodeHealth::refine_failures_by_reason`], indexed by `NAV_REFINE_*`.
+ */
+#define NAV_REFINE_REASON_SLOTS 8
+
+/**
  * Reject reason: none.
  */
 #define NAV_REJECT_NONE 0
@@ -216,6 +268,11 @@
  * Latency stage index: from frame received to pose published (the whole path).
  */
 #define NAV_STAGE_TOTAL 6
+
+/**
+ * Latency stage index: refinement against the target model and the fit gate.
+ */
+#define NAV_STAGE_REFINE 7
 
 /**
  * Number of entries in [`PoseEstimate::latency_us`].
@@ -413,6 +470,29 @@ typedef struct NavPoseEstimate {
    * Model id: the first 8 bytes of the model manifest's sha256, big-endian.
    */
   uint64_t model_id;
+  /**
+   * Covariance of the pose, row-major 6×6: a small rotation vector δθ in the camera frame
+   * (R_true = exp([δθ]×)·R), rad², then t, m²; the measurement noise for a navigation filter.
+   * From the refinement's information matrix when `NAV_POSE_FLAG_REFINED`, else the network's
+   * measured error. A pose without `NAV_POSE_FLAG_VALID` carries +∞ on the diagonal.
+   */
+  double covariance[6][6];
+  /**
+   * `NAV_REFINE_*` outcome of the refinement for this frame.
+   */
+  uint32_t refine_status;
+  /**
+   * Gauss-Newton iterations the refinement took.
+   */
+  uint32_t refine_iterations;
+  /**
+   * Depth pixels the refinement used (inliers).
+   */
+  uint32_t depth_inliers;
+  /**
+   * Image edge points the refinement used (inliers).
+   */
+  uint32_t edge_inliers;
 } NavPoseEstimate;
 
 /**
@@ -507,6 +587,14 @@ typedef struct NavNodeHealth {
    * Model id (see [`PoseEstimate::model_id`]).
    */
   uint64_t model_id;
+  /**
+   * Poses published refined (`NAV_POSE_FLAG_REFINED`).
+   */
+  uint64_t refined;
+  /**
+   * Refinements that failed the fit gate, by `NAV_REFINE_*` code.
+   */
+  uint64_t refine_failures_by_reason[NAV_REFINE_REASON_SLOTS];
 } NavNodeHealth;
 
 /**
@@ -593,7 +681,7 @@ NAV_STATIC_ASSERT(offsetof(NavFrameHeader, cx) == 80, "offset of NavFrameHeader.
 NAV_STATIC_ASSERT(offsetof(NavFrameHeader, cy) == 84, "offset of NavFrameHeader.cy");
 NAV_STATIC_ASSERT(offsetof(NavFrameHeader, payload_len) == 88, "offset of NavFrameHeader.payload_len");
 NAV_STATIC_ASSERT(offsetof(NavFrameHeader, reserved) == 92, "offset of NavFrameHeader.reserved");
-NAV_STATIC_ASSERT(sizeof(NavPoseEstimate) == 240, "size of NavPoseEstimate");
+NAV_STATIC_ASSERT(sizeof(NavPoseEstimate) == 544, "size of NavPoseEstimate");
 NAV_STATIC_ASSERT(NAV_ALIGNOF(NavPoseEstimate) == 8, "alignment of NavPoseEstimate");
 NAV_STATIC_ASSERT(offsetof(NavPoseEstimate, layout_version) == 0, "offset of NavPoseEstimate.layout_version");
 NAV_STATIC_ASSERT(offsetof(NavPoseEstimate, mode) == 4, "offset of NavPoseEstimate.mode");
@@ -612,7 +700,12 @@ NAV_STATIC_ASSERT(offsetof(NavPoseEstimate, orth_residual) == 184, "offset of Na
 NAV_STATIC_ASSERT(offsetof(NavPoseEstimate, det_r) == 192, "offset of NavPoseEstimate.det_r");
 NAV_STATIC_ASSERT(offsetof(NavPoseEstimate, latency_us) == 200, "offset of NavPoseEstimate.latency_us");
 NAV_STATIC_ASSERT(offsetof(NavPoseEstimate, model_id) == 232, "offset of NavPoseEstimate.model_id");
-NAV_STATIC_ASSERT(sizeof(NavNodeHealth) == 264, "size of NavNodeHealth");
+NAV_STATIC_ASSERT(offsetof(NavPoseEstimate, covariance) == 240, "offset of NavPoseEstimate.covariance");
+NAV_STATIC_ASSERT(offsetof(NavPoseEstimate, refine_status) == 528, "offset of NavPoseEstimate.refine_status");
+NAV_STATIC_ASSERT(offsetof(NavPoseEstimate, refine_iterations) == 532, "offset of NavPoseEstimate.refine_iterations");
+NAV_STATIC_ASSERT(offsetof(NavPoseEstimate, depth_inliers) == 536, "offset of NavPoseEstimate.depth_inliers");
+NAV_STATIC_ASSERT(offsetof(NavPoseEstimate, edge_inliers) == 540, "offset of NavPoseEstimate.edge_inliers");
+NAV_STATIC_ASSERT(sizeof(NavNodeHealth) == 336, "size of NavNodeHealth");
 NAV_STATIC_ASSERT(NAV_ALIGNOF(NavNodeHealth) == 8, "alignment of NavNodeHealth");
 NAV_STATIC_ASSERT(offsetof(NavNodeHealth, layout_version) == 0, "offset of NavNodeHealth.layout_version");
 NAV_STATIC_ASSERT(offsetof(NavNodeHealth, mode) == 4, "offset of NavNodeHealth.mode");
@@ -636,12 +729,14 @@ NAV_STATIC_ASSERT(offsetof(NavNodeHealth, latency_p99_us) == 244, "offset of Nav
 NAV_STATIC_ASSERT(offsetof(NavNodeHealth, latency_max_us) == 248, "offset of NavNodeHealth.latency_max_us");
 NAV_STATIC_ASSERT(offsetof(NavNodeHealth, reserved2) == 252, "offset of NavNodeHealth.reserved2");
 NAV_STATIC_ASSERT(offsetof(NavNodeHealth, model_id) == 256, "offset of NavNodeHealth.model_id");
+NAV_STATIC_ASSERT(offsetof(NavNodeHealth, refined) == 264, "offset of NavNodeHealth.refined");
+NAV_STATIC_ASSERT(offsetof(NavNodeHealth, refine_failures_by_reason) == 272, "offset of NavNodeHealth.refine_failures_by_reason");
 NAV_STATIC_ASSERT(sizeof(NavCommandRequest) == 16, "size of NavCommandRequest");
 NAV_STATIC_ASSERT(NAV_ALIGNOF(NavCommandRequest) == 8, "alignment of NavCommandRequest");
 NAV_STATIC_ASSERT(offsetof(NavCommandRequest, layout_version) == 0, "offset of NavCommandRequest.layout_version");
 NAV_STATIC_ASSERT(offsetof(NavCommandRequest, command) == 4, "offset of NavCommandRequest.command");
 NAV_STATIC_ASSERT(offsetof(NavCommandRequest, request_id) == 8, "offset of NavCommandRequest.request_id");
-NAV_STATIC_ASSERT(sizeof(NavCommandResponse) == 280, "size of NavCommandResponse");
+NAV_STATIC_ASSERT(sizeof(NavCommandResponse) == 352, "size of NavCommandResponse");
 NAV_STATIC_ASSERT(NAV_ALIGNOF(NavCommandResponse) == 8, "alignment of NavCommandResponse");
 NAV_STATIC_ASSERT(offsetof(NavCommandResponse, layout_version) == 0, "offset of NavCommandResponse.layout_version");
 NAV_STATIC_ASSERT(offsetof(NavCommandResponse, status) == 4, "offset of NavCommandResponse.status");

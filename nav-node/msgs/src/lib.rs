@@ -44,7 +44,7 @@ use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 /// Version of the layouts in this crate; every payload carries it in `layout_version`.
 /// A receiver rejects a payload whose version differs from its own.
-pub const NAV_LAYOUT_VERSION: u32 = 1;
+pub const NAV_LAYOUT_VERSION: u32 = 2;
 
 /// Publish-subscribe (and event) service carrying camera frames to the node.
 pub const NAV_FRAMES_SERVICE: &str = "nav/frames";
@@ -113,6 +113,29 @@ pub const NAV_POSE_FLAG_COASTED: u32 = 1 << 2;
 pub const NAV_POSE_FLAG_RECOMPUTED: u32 = 1 << 3;
 /// [`PoseEstimate::flags`]: the frame itself was rejected before inference (see `reject_reason`).
 pub const NAV_POSE_FLAG_FRAME_REJECTED: u32 = 1 << 4;
+/// [`PoseEstimate::flags`]: the pose was refined against the target model and passed the fit
+/// gate (see `refine_status`); without it a valid pose is the network's estimate.
+pub const NAV_POSE_FLAG_REFINED: u32 = 1 << 5;
+
+/// Refinement outcome: not tried (refinement off, or no accepted estimate to refine).
+pub const NAV_REFINE_NOT_TRIED: u32 = 0;
+/// Refinement outcome: refined; the published pose and covariance are the refinement's.
+pub const NAV_REFINE_OK: u32 = 1;
+/// Refinement outcome: too few depth pixels matched the model.
+pub const NAV_REFINE_FEW_DEPTH: u32 = 2;
+/// Refinement outcome: too few model edges matched image edges.
+pub const NAV_REFINE_FEW_EDGES: u32 = 3;
+/// Refinement outcome: the residuals are too large for their noise.
+pub const NAV_REFINE_RESIDUALS: u32 = 4;
+/// Refinement outcome: the refined pose moved too far from the network's.
+pub const NAV_REFINE_CORRECTION: u32 = 5;
+/// Refinement outcome: it did not converge within the iteration limit.
+pub const NAV_REFINE_NOT_CONVERGED: u32 = 6;
+/// Refinement outcome: the problem is degenerate (the measurements do not fix all six degrees
+/// of freedom, or the frame's intrinsics are unusable).
+pub const NAV_REFINE_DEGENERATE: u32 = 7;
+/// Number of slots in [`NodeHealth::refine_failures_by_reason`], indexed by `NAV_REFINE_*`.
+pub const NAV_REFINE_REASON_SLOTS: usize = 8;
 
 /// Reject reason: none.
 pub const NAV_REJECT_NONE: u32 = 0;
@@ -156,6 +179,8 @@ pub const NAV_STAGE_RECURRENT: usize = 4;
 pub const NAV_STAGE_GATE: usize = 5;
 /// Latency stage index: from frame received to pose published (the whole path).
 pub const NAV_STAGE_TOTAL: usize = 6;
+/// Latency stage index: refinement against the target model and the fit gate.
+pub const NAV_STAGE_REFINE: usize = 7;
 /// Number of entries in [`PoseEstimate::latency_us`].
 pub const NAV_STAGE_COUNT: usize = 8;
 
@@ -271,6 +296,19 @@ pub struct PoseEstimate {
     pub latency_us: [u32; NAV_STAGE_COUNT],
     /// Model id: the first 8 bytes of the model manifest's sha256, big-endian.
     pub model_id: u64,
+    /// Covariance of the pose, row-major 6×6: a small rotation vector δθ in the camera frame
+    /// (R_true = exp([δθ]×)·R), rad², then t, m²; the measurement noise for a navigation filter.
+    /// From the refinement's information matrix when `NAV_POSE_FLAG_REFINED`, else the network's
+    /// measured error. A pose without `NAV_POSE_FLAG_VALID` carries +∞ on the diagonal.
+    pub covariance: [[f64; 6]; 6],
+    /// `NAV_REFINE_*` outcome of the refinement for this frame.
+    pub refine_status: u32,
+    /// Gauss-Newton iterations the refinement took.
+    pub refine_iterations: u32,
+    /// Depth pixels the refinement used (inliers).
+    pub depth_inliers: u32,
+    /// Image edge points the refinement used (inliers).
+    pub edge_inliers: u32,
 }
 
 /// Node telemetry, published on [`NAV_HEALTH_SERVICE`] at 1 Hz and returned by commands.
@@ -322,6 +360,10 @@ pub struct NodeHealth {
     pub reserved2: u32,
     /// Model id (see [`PoseEstimate::model_id`]).
     pub model_id: u64,
+    /// Poses published refined (`NAV_POSE_FLAG_REFINED`).
+    pub refined: u64,
+    /// Refinements that failed the fit gate, by `NAV_REFINE_*` code.
+    pub refine_failures_by_reason: [u64; NAV_REFINE_REASON_SLOTS],
 }
 
 /// A command to the node on [`NAV_COMMAND_SERVICE`].
@@ -383,11 +425,28 @@ mod tests {
         );
         assert_eq!(
             core::mem::size_of::<PoseEstimate>(),
-            8 + 4 * 8 + 4 * 4 + 9 * 8 + 4 * 8 + 3 * 8 + 2 * 8 + NAV_STAGE_COUNT * 4 + 8
+            8 + 4 * 8
+                + 4 * 4
+                + 9 * 8
+                + 4 * 8
+                + 3 * 8
+                + 2 * 8
+                + NAV_STAGE_COUNT * 4
+                + 8
+                + 36 * 8
+                + 16
         );
         assert_eq!(
             core::mem::size_of::<NodeHealth>(),
-            8 + 16 + 8 + 3 * 8 + NAV_REJECT_REASON_SLOTS * 8 + 7 * 8 + 16 + 8
+            8 + 16
+                + 8
+                + 3 * 8
+                + NAV_REJECT_REASON_SLOTS * 8
+                + 7 * 8
+                + 16
+                + 8
+                + 8
+                + NAV_REFINE_REASON_SLOTS * 8
         );
         assert_eq!(
             core::mem::size_of::<CommandResponse>(),
@@ -405,8 +464,10 @@ mod tests {
             NAV_STAGE_RECURRENT,
             NAV_STAGE_GATE,
             NAV_STAGE_TOTAL,
+            NAV_STAGE_REFINE,
         ];
         assert!(stages.iter().all(|&s| s < NAV_STAGE_COUNT));
         assert!((NAV_REJECT_GATE_MOTION as usize) < NAV_REJECT_REASON_SLOTS);
+        assert!((NAV_REFINE_DEGENERATE as usize) < NAV_REFINE_REASON_SLOTS);
     }
 }

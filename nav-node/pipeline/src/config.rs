@@ -111,6 +111,130 @@ pub struct ThreadsConfig {
     pub pin_cores: Vec<usize>,
 }
 
+/// `[refine]`: registration of each accepted estimate against the target model (DESIGN §6).
+#[derive(Debug, Clone, Copy, Deserialize, serde::Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RefineConfig {
+    /// Refine accepted estimates (needs the manifest's `[target]` model).
+    pub enabled: bool,
+    /// Use the depth map (point-to-plane against the model surface): fixes translation.
+    pub depth_term: bool,
+    /// Use the image's edges (model silhouette and creases): fixes rotation.
+    pub image_term: bool,
+    /// Gauss-Newton iterations at most.
+    pub max_iterations: u32,
+    /// Depth noise along the ray: σ = depth_sigma_per_m2 · z², m (the sensor's model).
+    pub depth_sigma_per_m2: f64,
+    /// Noise of an image edge's position along its normal, px.
+    pub edge_sigma_px: f64,
+    /// Distance searched for an image edge either side of a model edge, px (first iteration;
+    /// it halves each iteration down to a third of itself).
+    pub edge_search_px: f64,
+    /// Spacing of the points sampled along each model edge, px.
+    pub edge_step_px: f64,
+    /// Smallest grey-level step across an image edge, DN.
+    pub edge_min_contrast_dn: f64,
+    /// Faces meeting at more than this angle make an edge seen in the image, deg.
+    pub crease_angle_deg: f64,
+    /// Residuals beyond this many σ are down-weighted (Huber).
+    pub huber_sigmas: f64,
+    /// Residuals beyond this many σ are outliers: no weight, not counted as inliers.
+    pub outlier_sigmas: f64,
+    /// The network's rotation error per camera axis (1σ, its measured residuals), deg: the
+    /// prior's weight and the covariance of an unrefined pose.
+    pub prior_sigma_rot_deg: [f64; 3],
+    /// The network's translation error per camera axis (1σ), m.
+    pub prior_sigma_t_m: [f64; 3],
+    /// Fit gate: depth pixels matched at least.
+    pub min_depth_inliers: u32,
+    /// Fit gate: image edge points matched at least.
+    pub min_edge_inliers: u32,
+    /// Fit gate: RMS of the inliers' normalised residuals at most, per term.
+    pub max_rms_sigmas: f64,
+    /// Fit gate: rotation correction of the network's estimate at most, deg.
+    pub max_correction_deg: f64,
+    /// Fit gate: translation correction at most, m.
+    pub max_correction_m: f64,
+    /// Factor on the refinement's covariance (calibrated so that its NEES is near 6).
+    pub covariance_scale: f64,
+}
+
+impl RefineConfig {
+    fn validate(&self) -> Result<(), ValueError> {
+        if !(1..=100).contains(&self.max_iterations) {
+            return Err(ValueError {
+                key: "refine.max_iterations",
+                value: self.max_iterations.to_string(),
+                rule: "must be 1..=100",
+            });
+        }
+        if self.enabled && !self.depth_term && !self.image_term {
+            return Err(ValueError {
+                key: "refine.enabled",
+                value: "true".into(),
+                rule: "needs `depth_term` or `image_term` (or both) on",
+            });
+        }
+        for (key, v) in [
+            ("refine.depth_sigma_per_m2", self.depth_sigma_per_m2),
+            ("refine.edge_sigma_px", self.edge_sigma_px),
+            ("refine.edge_search_px", self.edge_search_px),
+            ("refine.edge_step_px", self.edge_step_px),
+            ("refine.edge_min_contrast_dn", self.edge_min_contrast_dn),
+            ("refine.crease_angle_deg", self.crease_angle_deg),
+            ("refine.huber_sigmas", self.huber_sigmas),
+            ("refine.outlier_sigmas", self.outlier_sigmas),
+            ("refine.max_rms_sigmas", self.max_rms_sigmas),
+            ("refine.max_correction_deg", self.max_correction_deg),
+            ("refine.max_correction_m", self.max_correction_m),
+            ("refine.covariance_scale", self.covariance_scale),
+        ] {
+            positive(key, v)?;
+        }
+        for (key, v) in [
+            ("refine.prior_sigma_rot_deg", self.prior_sigma_rot_deg),
+            ("refine.prior_sigma_t_m", self.prior_sigma_t_m),
+        ] {
+            if !v.iter().all(|x| x.is_finite() && *x > 0.0) {
+                return Err(ValueError {
+                    key,
+                    value: format!("{v:?}"),
+                    rule: "must be three positive numbers",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for RefineConfig {
+    /// Refinement off; the numbers are those of the shipped configurations.
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            depth_term: true,
+            image_term: true,
+            max_iterations: 10,
+            depth_sigma_per_m2: 0.005,
+            edge_sigma_px: 1.0,
+            edge_search_px: 5.0,
+            edge_step_px: 3.0,
+            edge_min_contrast_dn: 6.0,
+            crease_angle_deg: 25.0,
+            huber_sigmas: 1.5,
+            outlier_sigmas: 4.0,
+            prior_sigma_rot_deg: [1.7, 2.8, 1.5],
+            prior_sigma_t_m: [0.0015, 0.001, 0.021],
+            min_depth_inliers: 150,
+            min_edge_inliers: 40,
+            max_rms_sigmas: 2.5,
+            max_correction_deg: 12.0,
+            max_correction_m: 0.12,
+            covariance_scale: 3.5,
+        }
+    }
+}
+
 /// Everything the pipeline is built from besides the model manifest.
 #[derive(Debug, Clone, Deserialize)]
 pub struct PipelineConfig {
@@ -124,6 +248,9 @@ pub struct PipelineConfig {
     pub tracker: TrackerConfig,
     /// Backbone threads.
     pub threads: ThreadsConfig,
+    /// Refinement against the target model (off when the section is absent).
+    #[serde(default)]
+    pub refine: RefineConfig,
 }
 
 impl PipelineConfig {
@@ -191,6 +318,7 @@ impl PipelineConfig {
                 "must be 1 or 2",
             );
         }
+        self.refine.validate()?;
         if self.threads.pin_cores.len() > 2 {
             return bad(
                 "threads.pin_cores",

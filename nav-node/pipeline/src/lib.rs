@@ -45,6 +45,7 @@ pub mod mode;
 pub mod pipeline;
 pub mod preprocess;
 pub mod recurrent;
+pub mod refine;
 pub mod so3;
 pub mod tracker;
 

@@ -135,6 +135,27 @@ pub struct Normalisation {
     pub depth: DepthNorm,
 }
 
+/// `[target]`: the target model the refinement registers against (`sim-feeder target-model`).
+#[derive(Debug, Clone, Deserialize)]
+pub struct TargetSpec {
+    /// PLY file, relative to the manifest.
+    pub file: String,
+    /// sha256 of the file, hex.
+    pub sha256: String,
+    /// Mesh name.
+    #[serde(default)]
+    pub mesh: String,
+    /// Scale the mesh was written at.
+    #[serde(default)]
+    pub scale: f64,
+    /// Vertices in the file.
+    #[serde(default)]
+    pub vertices: u64,
+    /// Faces in the file.
+    #[serde(default)]
+    pub faces: u64,
+}
+
 /// A parsed manifest.
 #[derive(Debug, Clone, Deserialize)]
 pub struct Manifest {
@@ -148,6 +169,9 @@ pub struct Manifest {
     pub normalisation: Normalisation,
     /// Files by stage (`rgb`, `depth`, `recurrent`).
     pub files: BTreeMap<String, FileSpec>,
+    /// The target model, when the manifest has one.
+    #[serde(default)]
+    pub target: Option<TargetSpec>,
     /// Evaluation results, as recorded.
     #[serde(default)]
     pub evaluation: toml::Table,
@@ -327,19 +351,26 @@ impl Manifest {
         self.path.parent().unwrap_or(Path::new(".")).join(file)
     }
 
-    /// Checks that every model file exists and matches its sha256.
+    /// Checks that every file the manifest names (models, target) exists and matches its
+    /// sha256.
     pub fn verify_files(&self) -> Result<(), ManifestError> {
-        for spec in self.files.values() {
-            let path = self.resolve(&spec.file);
+        let target = self.target.iter().map(|t| (&t.file, &t.sha256));
+        for (file, sha256) in self
+            .files
+            .values()
+            .map(|s| (&s.file, &s.sha256))
+            .chain(target)
+        {
+            let path = self.resolve(file);
             let bytes = std::fs::read(&path).map_err(|_| ManifestError::Missing {
                 path: path.clone(),
                 manifest: self.path.clone(),
             })?;
             let actual = hex(&Sha256::digest(&bytes));
-            if actual != spec.sha256 {
+            if &actual != sha256 {
                 return Err(ManifestError::Hash {
                     path,
-                    expected: spec.sha256.clone(),
+                    expected: sha256.clone(),
                     actual,
                 });
             }

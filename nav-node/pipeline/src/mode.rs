@@ -45,6 +45,8 @@ impl PoseFlags {
     pub const RECOMPUTED: Self = Self(NAV_POSE_FLAG_RECOMPUTED);
     /// The frame was refused before inference.
     pub const FRAME_REJECTED: Self = Self(NAV_POSE_FLAG_FRAME_REJECTED);
+    /// Refined against the target model.
+    pub const REFINED: Self = Self(NAV_POSE_FLAG_REFINED);
 
     /// The wire value.
     pub const fn bits(self) -> u32 {

@@ -21,6 +21,10 @@ use crate::manifest::Manifest;
 use crate::mode::{Mode, PoseFlags};
 use crate::preprocess::{self, ContentLimits, RgbCoeffs};
 use crate::recurrent::LstmState;
+use crate::refine::model::{ModelFileError, TargetModel};
+use crate::refine::raster::Pinhole;
+use crate::refine::terms::FrameView;
+use crate::refine::{Grids, Refiner};
 use crate::so3;
 use crate::tracker::{Outcome, Sequence, Tracker};
 
@@ -45,6 +49,17 @@ pub enum PipelineError {
     /// The second backbone thread could not start.
     #[error("backbone thread: cannot start it")]
     Thread(#[source] std::io::Error),
+    /// Refinement is on but the manifest names no target model.
+    #[error(
+        "`refine.enabled` = true needs a target model: the manifest {manifest} has no [target] (make one with `sim-feeder target-model`)"
+    )]
+    NoTarget {
+        /// Manifest file.
+        manifest: String,
+    },
+    /// The target model file was refused.
+    #[error(transparent)]
+    Target(#[from] ModelFileError),
 }
 
 /// Result of one frame.
@@ -73,6 +88,9 @@ pub struct Pipeline {
     next: LstmState,
     pose12: [f32; 12],
     tracker: Tracker,
+    refiner: Option<Refiner>,
+    /// Covariance published with an unrefined valid pose (the network's measured error).
+    network_covariance: [[f64; 6]; 6],
     #[cfg(feature = "fault-injection")]
     fault: Option<InjectedFault>,
 }
@@ -115,6 +133,24 @@ impl Pipeline {
                 });
             }
         }
+        let refiner = match (&manifest.target, cfg.refine.enabled) {
+            (_, false) => None,
+            (None, true) => {
+                return Err(PipelineError::NoTarget {
+                    manifest: manifest.path.display().to_string(),
+                });
+            }
+            (Some(t), true) => {
+                let model =
+                    TargetModel::load(&manifest.resolve(&t.file), cfg.refine.crease_angle_deg)?;
+                let grids = Grids {
+                    rgb: (geo.rgb_width as usize, geo.rgb_height as usize),
+                    depth: (geo.depth_width as usize, geo.depth_height as usize),
+                };
+                Some(Refiner::new(cfg.refine, model, grids))
+            }
+        };
+        let network_covariance = network_covariance(&cfg.refine);
         let models = Models::load(manifest)?;
         let state_len = manifest.state_len();
         let depth_pixels = geo.depth_width as f64 * geo.depth_height as f64;
@@ -143,6 +179,8 @@ impl Pipeline {
             next: LstmState::zeros(state_len),
             pose12: [0.0; 12],
             tracker: Tracker::new(cfg.tracker, cfg.gate),
+            refiner,
+            network_covariance,
             #[cfg(feature = "fault-injection")]
             fault: None,
         };
@@ -276,20 +314,20 @@ impl Pipeline {
     /// the tracker's outcome; the state advances only with an accepted first estimate.
     fn decide(
         &mut self,
-        seq: u64,
+        frame: &FrameView<'_>,
         t_ns: u64,
         first: GateResult,
         pose: &mut PoseEstimate,
     ) -> Result<Outcome, ModelError> {
         let v = match first.verdict {
-            Ok(Accepted { r, t }) => {
+            Ok(a) => {
                 self.state.copy_from(&self.next);
-                return Ok(self.tracker.accept(t_ns, r, t));
+                return Ok(self.accept(frame, t_ns, a, pose));
             }
             Err(v) => v,
         };
-        if let Some(Accepted { r, t }) = self.recompute(seq, t_ns, pose)? {
-            let mut o = self.tracker.accept(t_ns, r, t);
+        if let Some(a) = self.recompute(pose.seq, t_ns, pose)? {
+            let mut o = self.accept(frame, t_ns, a, pose);
             o.flags |= PoseFlags::RECOMPUTED;
             return Ok(o);
         }
@@ -302,6 +340,38 @@ impl Pipeline {
             self.state.reset();
         }
         Ok(o)
+    }
+
+    /// An estimate that passed the gates, refined when refinement is on: the tracker takes the
+    /// published pose (so that the motion gate and coasting work from the best one).
+    fn accept(
+        &mut self,
+        frame: &FrameView<'_>,
+        t_ns: u64,
+        a: Accepted,
+        pose: &mut PoseEstimate,
+    ) -> Outcome {
+        let t_ref = Instant::now();
+        pose.covariance = self.network_covariance;
+        let (mut r, mut t, mut refined) = (a.r, a.t, false);
+        if let Some(refiner) = &mut self.refiner {
+            let out = refiner.refine(frame, a.r, a.t);
+            pose.refine_status = out.status;
+            pose.refine_iterations = out.iterations;
+            pose.depth_inliers = out.depth_inliers;
+            pose.edge_inliers = out.edge_inliers;
+            if out.status == NAV_REFINE_OK {
+                (r, t, refined) = (out.r, out.t, true);
+                pose.covariance = out.covariance;
+            }
+        }
+        pose.latency_us[NAV_STAGE_REFINE] =
+            t_ref.elapsed().as_micros().min(u32::MAX as u128) as u32;
+        let mut o = self.tracker.accept(t_ns, r, t);
+        if refined {
+            o.flags |= PoseFlags::REFINED;
+        }
+        o
     }
 
     /// Processes one frame. `payload` is the frame's `[u8]` slice, `header` its user header.
@@ -358,10 +428,24 @@ impl Pipeline {
         pose.orth_residual = first.orth;
         pose.det_r = first.det;
         let gate_reject = first.verdict.err();
-        let outcome = self.decide(seq, t_ns, first, &mut pose)?;
+        let frame = FrameView {
+            payload,
+            rgb: &header.rgb,
+            depth: &header.depth,
+            k: Pinhole {
+                fx: header.fx as f64,
+                fy: header.fy as f64,
+                cx: header.cx as f64,
+                cy: header.cy as f64,
+                width: header.rgb.width as usize,
+                height: header.rgb.height as usize,
+            },
+        };
+        let outcome = self.decide(&frame, t_ns, first, &mut pose)?;
         let reason = pose.reject_reason;
         fill(&mut pose, &outcome, PoseFlags::NONE, reason);
-        lat[NAV_STAGE_GATE] = us(t_gate);
+        lat[NAV_STAGE_REFINE] = pose.latency_us[NAV_STAGE_REFINE];
+        lat[NAV_STAGE_GATE] = us(t_gate).saturating_sub(lat[NAV_STAGE_REFINE]);
         lat[NAV_STAGE_TOTAL] = us(t_start);
         pose.latency_us = lat;
         Ok(FrameResult {
@@ -372,10 +456,31 @@ impl Pipeline {
     }
 }
 
+/// The covariance of the network's estimate: diagonal, from its measured errors per axis.
+fn network_covariance(c: &crate::config::RefineConfig) -> [[f64; 6]; 6] {
+    let sigma = c
+        .prior_sigma_rot_deg
+        .map(f64::to_radians)
+        .into_iter()
+        .chain(c.prior_sigma_t_m);
+    let mut cov = [[0.0; 6]; 6];
+    for (i, s) in sigma.enumerate() {
+        cov[i][i] = s * s;
+    }
+    cov
+}
+
 /// The tracker's outcome into the pose message: the typed mode and flags become wire values.
+/// A pose that is not valid carries an infinite covariance: nothing to use.
 fn fill(pose: &mut PoseEstimate, o: &Outcome, extra: PoseFlags, reason: u32) {
     pose.mode = o.mode.wire();
     pose.flags = (o.flags | extra).bits();
+    if !o.flags.contains(PoseFlags::VALID) {
+        pose.covariance = [[0.0; 6]; 6];
+        for (i, row) in pose.covariance.iter_mut().enumerate() {
+            row[i] = f64::INFINITY;
+        }
+    }
     pose.age_ns = o.age_ns;
     pose.consecutive_rejects = o.consecutive_rejects;
     pose.reject_reason = reason;

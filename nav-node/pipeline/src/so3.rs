@@ -55,6 +55,11 @@ pub fn quaternion_wxyz(r: &Rotation3<f64>) -> [f64; 4] {
     [s * q.w, s * q.i, s * q.j, s * q.k]
 }
 
+/// The rotation with row-major entries `m` (taken as a rotation, not projected).
+pub fn rotation_from_row_major(m: &[f64; 9]) -> Rotation3<f64> {
+    Rotation3::from_matrix_unchecked(Matrix3::from_row_slice(m))
+}
+
 /// Row-major entries of `r`.
 pub fn row_major(r: &Rotation3<f64>) -> [f64; 9] {
     let m = r.matrix();

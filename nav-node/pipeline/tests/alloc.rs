@@ -116,6 +116,34 @@ fn per_frame_allocations_are_constant_and_all_tracts() {
         "allocations per frame: {} (all inside tract's runs)",
         first.0
     );
+
+    // rendered frames, which the network's estimates pass and the refinement then works on:
+    // the refine stage allocates nothing either (its buffers are sized at start-up)
+    let run = sim_feeder::run::RenderRun::new(
+        &sim_feeder::run::PoseSource::Scenario {
+            kind: sim_feeder::scenario::ScenarioKind::Tumble,
+            seed: 26,
+            frames: Some(12),
+            rate_hz: 10.0,
+        },
+        &sim_feeder::run::SceneOptions::default(),
+    )
+    .unwrap();
+    let rendered = common::collect(&mut sim_feeder::run::RenderSource::new(&run));
+    p.reset();
+    let mut refined = 0;
+    for (i, (h, b)) in rendered.iter().enumerate() {
+        let (n, r) = allocs(|| p.process(h, b).unwrap());
+        refined += usize::from(r.pose.flags & nav_msgs::NAV_POSE_FLAG_REFINED != 0);
+        if i >= 2 {
+            let tract_only = tract(1 + r.pose.recompute_count);
+            assert_eq!(n, tract_only, "frame {i}: the refinement allocates");
+        }
+    }
+    assert!(
+        refined >= 6,
+        "only {refined} of 12 frames refined: the test must exercise it"
+    );
 }
 
 fn rss_kib() -> u64 {

@@ -229,3 +229,127 @@ fn bad_frames_are_rejected_counted_and_the_next_good_frame_is_processed() {
     assert_eq!(r.pose.mode, NAV_MODE_ACQUIRING);
     assert_eq!(r.pose.flags & NAV_POSE_FLAG_CONVERGED, 0);
 }
+
+/// Mean rotation error (deg) and normalised translation error of the valid poses of `poses`
+/// against the truth of the frames rendered by `run`.
+fn mean_errors(poses: &[PoseEstimate], run: &RenderRun) -> (f64, f64) {
+    let (mut eq, mut et, mut n) = (0.0, 0.0, 0.0);
+    for (p, s) in poses.iter().zip(&run.trajectory.samples) {
+        if p.flags & NAV_POSE_FLAG_VALID == 0 {
+            continue;
+        }
+        let r = nav_pipeline::so3::rotation_from_row_major(&p.r);
+        eq += nav_pipeline::so3::angle_between(&r, &s.pose.rotation).to_degrees();
+        et +=
+            (nalgebra::Vector3::from(p.t) - s.pose.translation).norm() / s.pose.translation.norm();
+        n += 1.0;
+    }
+    (eq / n, et / n)
+}
+
+#[test]
+fn refinement_beats_the_network_on_every_scenario_and_flags_what_it_refined() {
+    let mut off = config();
+    off.refine.enabled = false;
+    let on = config();
+    assert!(on.refine.enabled, "the shipped configuration refines");
+    let (mut net, mut refined) = (pipeline(&off), pipeline(&on));
+    for kind in ScenarioKind::ALL {
+        let run = RenderRun::new(
+            &PoseSource::Scenario {
+                kind,
+                seed: 24,
+                frames: Some(10),
+                rate_hz: 10.0,
+            },
+            &SceneOptions::default(),
+        )
+        .unwrap();
+        let f = common::collect(&mut RenderSource::new(&run));
+        net.reset();
+        refined.reset();
+        let a = run_all(&mut net, &f);
+        let b = run_all(&mut refined, &f);
+        let (na, ra) = (mean_errors(&a, &run), mean_errors(&b, &run));
+        assert!(
+            ra.0 < na.0 && ra.1 < na.1,
+            "{}: refined e_q {:.2}° e_t {:.4} vs network {:.2}° {:.4}",
+            kind.name(),
+            ra.0,
+            ra.1,
+            na.0,
+            na.1
+        );
+        let n_refined = b
+            .iter()
+            .filter(|p| p.flags & NAV_POSE_FLAG_REFINED != 0)
+            .count();
+        assert!(n_refined >= 5, "{}: {n_refined} of 10 refined", kind.name());
+        for p in &b {
+            let refined = p.flags & NAV_POSE_FLAG_REFINED != 0;
+            assert_eq!(refined, p.refine_status == NAV_REFINE_OK);
+            // a refined pose's covariance is its own, smaller than the network's in depth
+            if refined {
+                assert!(
+                    p.covariance[5][5] < a[0].covariance[5][5],
+                    "{:?}",
+                    p.covariance[5]
+                );
+            }
+            assert!(p.covariance[0][0] > 0.0 && p.covariance[0][0].is_finite());
+        }
+        // the network's poses carry the network's covariance, never a refinement's
+        assert!(a.iter().all(|p| p.refine_status == NAV_REFINE_NOT_TRIED && p.covariance == a[0].covariance));
+    }
+}
+
+#[test]
+fn frames_the_model_does_not_explain_are_not_refined_and_say_why() {
+    let f = frames(ScenarioKind::Approach, 25, 8);
+    let cfg = config();
+    let mut p = pipeline(&cfg);
+    for (h, b) in &f[..3] {
+        p.process(h, b).unwrap();
+    }
+    // depth with no target in it: a far wall of valid depth where the target should be
+    let (h, mut b) = f[3].clone();
+    for k in 0..(h.depth.width * h.depth.height) as usize {
+        let o = h.depth.offset as usize + 4 * k;
+        b[o..o + 4].copy_from_slice(&3.5f32.to_le_bytes());
+    }
+    let r = p.process(&h, &b).unwrap().pose;
+    if r.flags & NAV_POSE_FLAG_VALID != 0 {
+        assert_eq!(r.flags & NAV_POSE_FLAG_REFINED, 0, "{r:?}");
+        assert_eq!(r.refine_status, NAV_REFINE_FEW_DEPTH, "{r:?}");
+    }
+    // an image of the sky only (the depth still there): the edges are missing
+    let (h, mut b) = f[4].clone();
+    for (i, v) in b[..h.rgb.byte_len() as usize].iter_mut().enumerate() {
+        *v = 20 + (i % 7) as u8; // not blank (that is a frame fault), but no target either
+    }
+    let r = p.process(&h, &b).unwrap().pose;
+    if r.flags & NAV_POSE_FLAG_VALID != 0 {
+        assert_eq!(r.flags & NAV_POSE_FLAG_REFINED, 0, "{r:?}");
+        assert_ne!(r.refine_status, NAV_REFINE_OK, "{r:?}");
+    }
+    // a rejected frame is not refined: nothing to refine, an infinite covariance
+    let (mut h, b) = f[5].clone();
+    h.layout_version = 99;
+    let r = p.process(&h, &b).unwrap().pose;
+    assert_eq!(r.refine_status, NAV_REFINE_NOT_TRIED);
+    assert!(r.covariance[0][0].is_infinite() && r.covariance[5][5].is_infinite());
+    // and the next good frame is refined again
+    let r = p.process(&f[6].0, &f[6].1).unwrap().pose;
+    assert_eq!(r.refine_status, NAV_REFINE_OK, "{r:?}");
+}
+
+#[test]
+fn refinement_without_a_target_model_is_refused_at_start_up() {
+    let mut m = common::manifest();
+    m.target = None;
+    let e = Pipeline::new(&config(), &m).unwrap_err().to_string();
+    assert!(
+        e.contains("refine.enabled") && e.contains("[target]"),
+        "{e}"
+    );
+}

@@ -94,13 +94,14 @@ pub struct Report {
 }
 
 /// The stages of the pose message's latency fields, by name.
-pub const STAGES: [(&str, usize); 6] = [
+pub const STAGES: [(&str, usize); 7] = [
     ("validate", NAV_STAGE_VALIDATE),
     ("preprocess", NAV_STAGE_PREPROCESS),
     ("rgb_backbone", NAV_STAGE_RGB_BACKBONE),
     ("depth_backbone", NAV_STAGE_DEPTH_BACKBONE),
     ("recurrent", NAV_STAGE_RECURRENT),
     ("gate", NAV_STAGE_GATE),
+    ("refine", NAV_STAGE_REFINE),
 ];
 
 /// Nearest-rank p50, p99, p99.9 and the maximum of µs samples (all zero when there are none).

@@ -35,6 +35,10 @@ pub struct Counters {
     pub last_t_ns: u64,
     /// Frame-to-pose latency.
     pub latency: LatencyHistogram,
+    /// Poses published refined.
+    pub refined: u64,
+    /// Refinements that failed the fit gate, by `NAV_REFINE_*`.
+    pub refine_failures_by_reason: [u64; NAV_REFINE_REASON_SLOTS],
 }
 
 impl Counters {
@@ -55,6 +59,15 @@ impl Counters {
         }
         self.gate_rejects += u64::from(r.gate_reject.is_some());
         self.recomputes += u64::from(r.pose.recompute_count);
+        match r.pose.refine_status {
+            NAV_REFINE_NOT_TRIED => {}
+            NAV_REFINE_OK => self.refined += 1,
+            reason => {
+                if let Some(slot) = self.refine_failures_by_reason.get_mut(reason as usize) {
+                    *slot += 1;
+                }
+            }
+        }
         self.count_skips(seq, r.fault.as_ref());
     }
 
@@ -116,6 +129,8 @@ impl Counters {
             latency_max_us: self.latency.max(),
             reserved2: 0,
             model_id,
+            refined: self.refined,
+            refine_failures_by_reason: self.refine_failures_by_reason,
         }
     }
 }
@@ -194,5 +209,28 @@ mod tests {
         c.record(u64::MAX, &result(None));
         assert_eq!(c.skipped_frames, u64::MAX);
         assert_eq!(c.frames_rejected, 4);
+    }
+
+    #[test]
+    fn refinements_and_their_failures_are_counted_by_reason() {
+        let mut c = Counters::default();
+        for (seq, status) in [
+            (0, NAV_REFINE_OK),
+            (1, NAV_REFINE_FEW_EDGES),
+            (2, NAV_REFINE_OK),
+            (3, NAV_REFINE_NOT_TRIED),
+            (4, NAV_REFINE_FEW_EDGES),
+        ] {
+            let mut r = result(None);
+            r.pose.refine_status = status;
+            c.record(seq, &r);
+        }
+        let h = c.health(0, 0, 0, 0, 0, 0);
+        assert_eq!(h.refined, 2);
+        assert_eq!(
+            h.refine_failures_by_reason[NAV_REFINE_FEW_EDGES as usize],
+            2
+        );
+        assert_eq!(h.refine_failures_by_reason.iter().sum::<u64>(), 2);
     }
 }

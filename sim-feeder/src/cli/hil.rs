@@ -39,6 +39,13 @@ struct CriteriaArgs {
     /// Fail when the node misses its deadline more often than this.
     #[arg(long)]
     max_deadline_misses: Option<u64>,
+    /// Fail when fewer of the valid poses than this fraction are refined (or none is valid).
+    #[arg(long)]
+    min_refined_fraction: Option<f64>,
+    /// Fail when the covariance's mean NEES exceeds this (6 when calibrated; fails when no valid
+    /// pose has a finite, positive-definite covariance).
+    #[arg(long)]
+    max_nees_mean: Option<f64>,
     /// Criteria file (TOML with the same keys); flags override it.
     #[arg(long)]
     criteria: Option<PathBuf>,
@@ -55,6 +62,8 @@ impl CriteriaArgs {
             min_valid_fraction: self.min_valid_fraction,
             max_p99_us: self.max_p99_us,
             max_deadline_misses: self.max_deadline_misses,
+            min_refined_fraction: self.min_refined_fraction,
+            max_nees_mean: self.max_nees_mean,
         }
     }
 }

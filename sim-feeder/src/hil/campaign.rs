@@ -142,11 +142,24 @@ fn entry_sources(
     }
 }
 
-/// The campaign summary table: a row per run, totals per scenario.
+/// The campaign summary table: a row per run, totals per scenario. `refined%` is of the valid
+/// frames; `NEES` is the covariance's mean NEES (6 when calibrated) and `in95%` the share of frames
+/// at or below χ²₆'s 95 % quantile (95 when calibrated); `-` where undefined.
 pub fn summary_table(outcomes: &[HilOutcome]) -> String {
     let mut s = format!(
-        "{:<24} {:>6} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9}  {}\n",
-        "run", "frames", "valid%", "e_t", "e_q deg", "SPEED", "RMSE mm", "p99 us", "result"
+        "{:<24} {:>6} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>6}  {}\n",
+        "run",
+        "frames",
+        "valid%",
+        "e_t",
+        "e_q deg",
+        "SPEED",
+        "RMSE mm",
+        "p99 us",
+        "refined%",
+        "NEES",
+        "in95%",
+        "result"
     );
     for o in outcomes {
         s += &outcome_row(o);
@@ -166,14 +179,14 @@ fn outcome_row(o: &HilOutcome) -> String {
         "FAIL".to_string()
     };
     for c in o.criteria.iter().filter(|c| !c.pass) {
-        result.push_str(&format!(" {} {:.5} > {}", c.name, c.value, c.limit));
+        result.push_str(&format!(" {}", c.failure()));
     }
     if let Some(e) = &o.error {
         result.push_str(&format!(" ({e})"));
     }
     let m = &o.metrics;
     format!(
-        "{:<24} {:>6} {:>7.1} {:>9.5} {:>9.3} {:>9.5} {:>9.2} {:>9.0}  {}\n",
+        "{:<24} {:>6} {:>7.1} {:>9.5} {:>9.3} {:>9.5} {:>9.2} {:>9.0} {:>8} {:>8} {:>6}  {}\n",
         o.name,
         m.frames,
         100.0 * m.valid_fraction,
@@ -182,8 +195,25 @@ fn outcome_row(o: &HilOutcome) -> String {
         m.speed_score,
         1000.0 * m.rmse_m,
         m.latency_us.p99,
+        opt(m.refined_fraction.map(|f| 100.0 * f), 1),
+        opt(m.nees_mean, 2),
+        opt(m.nees_inside_95.map(|f| 100.0 * f), 1),
         result
     )
+}
+
+/// `v` with `prec` decimals, `-` when undefined.
+fn opt(v: Option<f64>, prec: usize) -> String {
+    v.map_or_else(|| "-".to_owned(), |v| format!("{v:.prec$}"))
+}
+
+/// Σ w·v / Σ w over the runs where `v` is defined (weights `w`); `None` when no weight.
+fn weighted(os: &[&HilOutcome], f: impl Fn(&Metrics) -> Option<(f64, u64)>) -> Option<f64> {
+    let (sum, weight) = os
+        .iter()
+        .filter_map(|o| f(&o.metrics))
+        .fold((0.0, 0u64), |(s, n), (v, w)| (s + v * w as f64, n + w));
+    (weight > 0).then(|| sum / weight as f64)
 }
 
 /// A row per scenario (the run name up to its last `-`): frame-weighted means of the per-run
@@ -212,8 +242,12 @@ fn scenario_totals(outcomes: &[HilOutcome]) -> String {
             }
         };
         let passed = os.iter().filter(|o| o.pass).count();
+        // refined over the valid frames, NEES over the frames it was taken on
+        let refined = weighted(&os, |m| m.refined_fraction.map(|f| (f, m.valid_frames)));
+        let nees = weighted(&os, |m| m.nees_mean.map(|v| (v, m.nees_frames)));
+        let inside = weighted(&os, |m| m.nees_inside_95.map(|v| (v, m.nees_frames)));
         s += &format!(
-            "{:<24} {:>6} {:>7.1} {:>9.5} {:>9.3} {:>9.5} {:>9.2} {:>9}  {passed}/{} pass\n",
+            "{:<24} {:>6} {:>7.1} {:>9.5} {:>9.3} {:>9.5} {:>9.2} {:>9} {:>8} {:>8} {:>6}  {passed}/{} pass\n",
             name,
             os.iter().map(|o| o.metrics.frames).sum::<u64>(),
             100.0 * w(|m| m.valid_fraction),
@@ -222,6 +256,9 @@ fn scenario_totals(outcomes: &[HilOutcome]) -> String {
             w(|m| m.speed_score),
             1000.0 * w(|m| m.rmse_m),
             "",
+            opt(refined.map(|f| 100.0 * f), 1),
+            opt(nees, 2),
+            opt(inside.map(|f| 100.0 * f), 1),
             os.len()
         );
     }
@@ -261,6 +298,97 @@ mod tests {
         assert_eq!(
             odd.iter().map(|r| r.name.as_str()).collect::<Vec<_>>(),
             ["tumble-4", "pass-4"]
+        );
+    }
+
+    fn outcome(name: &str, m: Metrics, criteria: Vec<crate::hil::CriterionResult>) -> HilOutcome {
+        HilOutcome {
+            name: name.into(),
+            pass: criteria.iter().all(|c| c.pass),
+            metrics: m,
+            criteria,
+            error: None,
+            out: "/out".into(),
+        }
+    }
+
+    #[test]
+    fn the_summary_shows_refined_fraction_and_nees_and_dashes_where_undefined() {
+        use crate::score::{RANGE_BIN_M, SpeedPlus, score};
+        let mut a = score(&[], SpeedPlus::default(), RANGE_BIN_M);
+        a.valid_frames = 30;
+        a.refined_frames = 24;
+        a.refined_fraction = Some(0.8);
+        a.nees_mean = Some(5.0);
+        a.nees_inside_95 = Some(1.0);
+        a.nees_frames = 10;
+        let mut b = a.clone();
+        b.valid_frames = 10;
+        b.refined_frames = 10;
+        b.refined_fraction = Some(1.0);
+        b.nees_mean = Some(9.0);
+        b.nees_inside_95 = Some(0.8);
+        b.nees_frames = 30;
+        let none = score(&[], SpeedPlus::default(), RANGE_BIN_M);
+        let undefined = Criteria {
+            max_nees_mean: Some(8.0),
+            min_refined_fraction: Some(0.5),
+            ..Criteria::default()
+        }
+        .evaluate(&none);
+        let t = summary_table(&[
+            outcome("tumble-1", a, vec![]),
+            outcome("tumble-2", b, vec![]),
+            outcome("approach-1", none, undefined),
+        ]);
+        let lines: Vec<&str> = t.lines().collect();
+        let cols = |l: &str| l.split_whitespace().map(str::to_owned).collect::<Vec<_>>();
+        let head = cols(lines[0]);
+        assert_eq!(
+            head[head.len() - 4..],
+            ["refined%", "NEES", "in95%", "result"]
+        );
+        let row = |name: &str| {
+            lines
+                .iter()
+                .find(|l| l.starts_with(&format!("{name} ")))
+                .unwrap_or_else(|| panic!("{name} not in\n{t}"))
+                .to_string()
+        };
+        let r1 = row("tumble-1");
+        assert!(r1.contains(" 80.0     5.00  100.0  PASS"), "{r1}");
+        let r3 = row("approach-1");
+        assert!(r3.contains("        -        -      -  FAIL"), "{r3}");
+        assert!(
+            r3.contains("min_refined_fraction undefined (")
+                && r3.contains("max_nees_mean undefined ("),
+            "{r3}"
+        );
+        // totals: refined over valid frames (24 + 10) / 40, NEES over its frames
+        // (5·10 + 9·30) / 40 = 8, inside (1·10 + 0.8·30) / 40 = 0.85
+        let tumble = row("tumble");
+        assert!(
+            tumble.contains(" 85.0     8.00   85.0  2/2 pass"),
+            "{tumble}"
+        );
+        assert!(
+            row("approach").contains("        -        -      -  0/1 pass"),
+            "{t}"
+        );
+    }
+
+    #[test]
+    fn a_campaign_reads_the_refinement_criteria() {
+        let file: CampaignFile = toml::from_str(
+            "[criteria]\nmin_refined_fraction = 0.8\nmax_nees_mean = 9.0\n\n[[run]]\nscenario = \"tumble\"\nseeds = [1]\n",
+        )
+        .unwrap();
+        assert_eq!(
+            (
+                file.criteria.min_refined_fraction,
+                file.criteria.max_nees_mean
+            ),
+            (Some(0.8), Some(9.0))
         );
     }
 

@@ -26,6 +26,11 @@ pub struct Criteria {
     pub max_p99_us: Option<f64>,
     /// Largest number of deadline misses.
     pub max_deadline_misses: Option<u64>,
+    /// Smallest fraction of the valid poses that are refined (undefined without a valid pose).
+    pub min_refined_fraction: Option<f64>,
+    /// Largest mean NEES of the covariance (6 dof: 6 when calibrated; undefined without a valid
+    /// pose with a finite, positive-definite covariance).
+    pub max_nees_mean: Option<f64>,
 }
 
 /// One criterion and how the run did against it.
@@ -39,6 +44,27 @@ pub struct CriterionResult {
     pub value: f64,
     /// Whether it held.
     pub pass: bool,
+    /// Why it failed when its metric is undefined (then `value` is NaN, null in JSON).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub undefined: Option<String>,
+}
+
+impl CriterionResult {
+    /// How it failed, for a summary line: `name value > limit` (or `<` for a minimum), or
+    /// `name undefined (why)`.
+    pub fn failure(&self) -> String {
+        match &self.undefined {
+            Some(why) => format!("{} undefined ({why})", self.name),
+            None => {
+                let op = if self.name.starts_with("min_") {
+                    "<"
+                } else {
+                    ">"
+                };
+                format!("{} {:.5} {op} {}", self.name, self.value, self.limit)
+            }
+        }
+    }
 }
 
 impl Criteria {
@@ -59,11 +85,14 @@ impl Criteria {
             min_valid_fraction: other.min_valid_fraction.or(self.min_valid_fraction),
             max_p99_us: other.max_p99_us.or(self.max_p99_us),
             max_deadline_misses: other.max_deadline_misses.or(self.max_deadline_misses),
+            min_refined_fraction: other.min_refined_fraction.or(self.min_refined_fraction),
+            max_nees_mean: other.max_nees_mean.or(self.max_nees_mean),
         }
     }
 
     /// Checks `m`; one result per criterion set. Pose scores of a run without a single valid
-    /// pose are undefined (NaN) and fail.
+    /// pose are undefined (NaN) and fail; so do the refined fraction without a valid pose and
+    /// the mean NEES without a valid pose with a usable covariance, saying why.
     pub(crate) fn evaluate(&self, m: &Metrics) -> Vec<CriterionResult> {
         let mut out = Vec::new();
         let mut max = |name: &str, limit: Option<f64>, value: f64| {
@@ -73,6 +102,7 @@ impl Criteria {
                     limit,
                     value,
                     pass: value <= limit,
+                    undefined: None,
                 });
             }
         };
@@ -93,8 +123,132 @@ impl Criteria {
                 limit,
                 value: m.valid_fraction,
                 pass: m.valid_fraction >= limit,
+                undefined: None,
             });
         }
+        let mut optional = |name: &str,
+                            limit: Option<f64>,
+                            value: Option<f64>,
+                            why: &str,
+                            pass: fn(f64, f64) -> bool| {
+            if let Some(limit) = limit {
+                out.push(CriterionResult {
+                    name: name.into(),
+                    limit,
+                    value: value.unwrap_or(f64::NAN),
+                    pass: value.is_some_and(|v| pass(v, limit)),
+                    undefined: value.is_none().then(|| why.to_owned()),
+                });
+            }
+        };
+        optional(
+            "min_refined_fraction",
+            self.min_refined_fraction,
+            m.refined_fraction,
+            "no valid pose to take the fraction of",
+            |v, limit| v >= limit,
+        );
+        optional(
+            "max_nees_mean",
+            self.max_nees_mean,
+            m.nees_mean,
+            "no valid pose with a finite, positive-definite covariance",
+            |v, limit| v <= limit,
+        );
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::score::{RANGE_BIN_M, SpeedPlus, score};
+
+    fn result<'a>(r: &'a [CriterionResult], name: &str) -> &'a CriterionResult {
+        r.iter().find(|c| c.name == name).unwrap()
+    }
+
+    #[test]
+    fn refined_fraction_and_nees_criteria_hold_fail_or_are_undefined() {
+        let c: Criteria =
+            toml::from_str("min_refined_fraction = 0.9\nmax_nees_mean = 8.0\n").unwrap();
+        assert_eq!(
+            (c.min_refined_fraction, c.max_nees_mean),
+            (Some(0.9), Some(8.0))
+        );
+        // flags override a file key by key
+        let flags = Criteria {
+            max_nees_mean: Some(12.0),
+            ..Criteria::default()
+        };
+        let both = c.overridden_by(&flags);
+        assert_eq!(
+            (both.min_refined_fraction, both.max_nees_mean),
+            (Some(0.9), Some(12.0))
+        );
+
+        let mut m = score(&[], SpeedPlus::default(), RANGE_BIN_M);
+        m.refined_fraction = Some(0.95);
+        m.nees_mean = Some(6.3);
+        let r = c.evaluate(&m);
+        assert_eq!(r.len(), 2);
+        assert!(r.iter().all(|c| c.pass && c.undefined.is_none()), "{r:?}");
+
+        m.refined_fraction = Some(0.5);
+        m.nees_mean = Some(40.0);
+        let r = c.evaluate(&m);
+        let (f, n) = (
+            result(&r, "min_refined_fraction"),
+            result(&r, "max_nees_mean"),
+        );
+        assert!(!f.pass && !n.pass);
+        assert_eq!(f.failure(), "min_refined_fraction 0.50000 < 0.9");
+        assert_eq!(n.failure(), "max_nees_mean 40.00000 > 8");
+
+        // undefined (null in metrics.json): fails, and says so
+        m.refined_fraction = None;
+        m.nees_mean = None;
+        let r = c.evaluate(&m);
+        let (f, n) = (
+            result(&r, "min_refined_fraction"),
+            result(&r, "max_nees_mean"),
+        );
+        assert!(!f.pass && !n.pass && f.value.is_nan() && n.value.is_nan());
+        assert!(
+            f.failure()
+                .starts_with("min_refined_fraction undefined (no valid pose"),
+            "{}",
+            f.failure()
+        );
+        assert!(
+            n.failure().starts_with("max_nees_mean undefined (")
+                && n.failure().contains("covariance"),
+            "{}",
+            n.failure()
+        );
+        let json = serde_json::to_value(n).unwrap();
+        assert!(
+            json["value"].is_null() && json["undefined"].is_string(),
+            "{json}"
+        );
+        // a criterion with a defined metric keeps its JSON as before (no `undefined` key)
+        let held = &Criteria {
+            max_p99_us: Some(1.0),
+            ..Criteria::default()
+        }
+        .evaluate(&m)[0];
+        let json = serde_json::to_value(held).unwrap();
+        assert_eq!(
+            json.as_object().unwrap().keys().collect::<Vec<_>>(),
+            ["limit", "name", "pass", "value"]
+        );
+    }
+
+    #[test]
+    fn an_unknown_criteria_key_is_refused() {
+        let e = toml::from_str::<Criteria>("max_nees = 8.0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("max_nees"), "{e}");
     }
 }

@@ -48,13 +48,14 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
         run.out.join("metrics.json"),
         serde_json::to_string_pretty(&metrics)? + "\n",
     )?;
-    let notes = notes(
+    let mut notes = notes(
         &rec,
         &recording_path,
         records.len(),
         collected.summary.as_ref(),
         error.as_deref(),
     );
+    notes.extend(refinement_note(&collected.poses));
     write_report(
         &run.out,
         &format!("HIL run {}", run.name),
@@ -245,9 +246,52 @@ fn match_truth(
             latency_us: p.latency_us[NAV_STAGE_TOTAL],
             rejected: p.reject_reason != NAV_REJECT_NONE,
             recomputes: p.recompute_count,
+            refined: p.flags & NAV_POSE_FLAG_REFINED != 0,
+            covariance: p.covariance,
         });
     }
     Ok(records)
+}
+
+/// Names of the `NAV_REFINE_*` outcomes, indexed by code.
+const REFINE_NAMES: [&str; NAV_REFINE_REASON_SLOTS] = [
+    "not tried",
+    "refined",
+    "few depth",
+    "few edges",
+    "residuals",
+    "correction",
+    "not converged",
+    "degenerate",
+];
+
+/// How the refinement went over the collected poses (`refine_status` per pose), for the report;
+/// `None` when no pose had the refinement tried.
+fn refinement_note(poses: &BTreeMap<u64, PoseEstimate>) -> Option<String> {
+    let mut by = [0u64; NAV_REFINE_REASON_SLOTS];
+    let mut other = 0u64;
+    for p in poses.values() {
+        match by.get_mut(p.refine_status as usize) {
+            Some(n) => *n += 1,
+            None => other += 1,
+        }
+    }
+    if by[NAV_REFINE_NOT_TRIED as usize] == poses.len() as u64 {
+        return None;
+    }
+    let mut parts: Vec<String> = by
+        .iter()
+        .zip(REFINE_NAMES)
+        .filter(|(n, _)| **n > 0)
+        .map(|(n, name)| format!("{name} {n}"))
+        .collect();
+    if other > 0 {
+        parts.push(format!("unknown status {other}"));
+    }
+    Some(format!(
+        "refinement outcome per pose (refine_status): {}",
+        parts.join(", ")
+    ))
 }
 
 /// The report's notes: what was replayed, how, and what went wrong.
@@ -278,4 +322,38 @@ fn notes(
         notes.push(format!("ERROR: {e}"));
     }
     notes
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_refinement_note_counts_outcomes_by_name() {
+        let pose = |seq, refine_status| PoseEstimate {
+            seq,
+            refine_status,
+            ..PoseEstimate::default()
+        };
+        let mut poses: BTreeMap<u64, PoseEstimate> =
+            (0..3).map(|k| (k, pose(k, NAV_REFINE_NOT_TRIED))).collect();
+        assert_eq!(refinement_note(&poses), None, "refinement off: no note");
+        poses.insert(3, pose(3, NAV_REFINE_OK));
+        poses.insert(4, pose(4, NAV_REFINE_OK));
+        poses.insert(5, pose(5, NAV_REFINE_FEW_EDGES));
+        poses.insert(6, pose(6, NAV_REFINE_DEGENERATE));
+        poses.insert(7, pose(7, 99));
+        assert_eq!(
+            refinement_note(&poses).unwrap(),
+            "refinement outcome per pose (refine_status): not tried 3, refined 2, few edges 1, \
+             degenerate 1, unknown status 1"
+        );
+        assert_eq!(
+            REFINE_NAMES[NAV_REFINE_NOT_CONVERGED as usize],
+            "not converged"
+        );
+        assert_eq!(REFINE_NAMES[NAV_REFINE_CORRECTION as usize], "correction");
+        assert_eq!(REFINE_NAMES[NAV_REFINE_RESIDUALS as usize], "residuals");
+        assert_eq!(REFINE_NAMES[NAV_REFINE_FEW_DEPTH as usize], "few depth");
+    }
 }

@@ -3,7 +3,7 @@
 //!
 //! Plots: 3-D trajectory estimated vs true (CaDNET Fig. 9), x/y/z over time (Fig. 10),
 //! translation and orientation error per frame (Figs. 13–14), error vs range (seed 001 Fig. 6),
-//! mode timeline with rejections marked, latency histogram.
+//! mode timeline with rejections marked, latency histogram, NEES of the covariance per frame.
 
 mod plots;
 
@@ -11,12 +11,12 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use plots::{
-    Svg, error_vs_range, errors_per_frame, latency_histogram, mode_timeline, trajectory_3d,
-    xyz_over_time,
+    Svg, error_vs_range, errors_per_frame, latency_histogram, mode_timeline, nees_per_frame,
+    trajectory_3d, xyz_over_time,
 };
 
 use crate::hil::CriterionResult;
-use crate::score::{FrameRecord, Metrics};
+use crate::score::{FrameRecord, Metrics, NEES_CHI2_6_95, NeesCovariance};
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -60,6 +60,7 @@ pub(crate) fn write_report(
     }
     criteria_table(&mut h, criteria);
     summary_table(&mut h, m);
+    refinement_note(&mut h, m);
     range_table(&mut h, m);
     for (name, caption, s) in &plots {
         let _ = write!(h, "<h2>{caption}</h2><div id=\"{name}\">{s}</div>");
@@ -69,7 +70,7 @@ pub(crate) fn write_report(
 }
 
 /// The plots in report order: (file name, caption, SVG).
-fn plots(recs: &[FrameRecord]) -> [(&'static str, &'static str, Svg); 6] {
+fn plots(recs: &[FrameRecord]) -> [(&'static str, &'static str, Svg); 7] {
     [
         (
             "trajectory_3d",
@@ -85,18 +86,27 @@ fn plots(recs: &[FrameRecord]) -> [(&'static str, &'static str, Svg); 6] {
         ("error_vs_range", "error vs range", error_vs_range(recs)),
         ("modes", "mode timeline", mode_timeline(recs)),
         ("latency", "latency histogram", latency_histogram(recs)),
+        (
+            "nees",
+            "NEES of the covariance per frame",
+            nees_per_frame(recs),
+        ),
     ]
 }
 
 fn criteria_table(h: &mut String, criteria: &[CriterionResult]) {
     h.push_str("<h2>Criteria</h2><table><tr><th>criterion</th><th>limit</th><th>measured</th><th>result</th></tr>");
     for c in criteria {
+        let measured = match &c.undefined {
+            Some(why) => format!("undefined ({})", esc(why)),
+            None => format!("{:.6}", c.value),
+        };
         let _ = write!(
             h,
-            "<tr><td style=\"text-align:left\">{}</td><td>{}</td><td>{:.6}</td><td class=\"{}\">{}</td></tr>",
+            "<tr><td style=\"text-align:left\">{}</td><td>{}</td><td>{}</td><td class=\"{}\">{}</td></tr>",
             esc(&c.name),
             c.limit,
-            c.value,
+            measured,
             if c.pass { "pass" } else { "fail" },
             if c.pass { "pass" } else { "FAIL" }
         );
@@ -106,7 +116,7 @@ fn criteria_table(h: &mut String, criteria: &[CriterionResult]) {
 
 fn summary_table(h: &mut String, m: &Metrics) {
     h.push_str("<h2>Summary</h2><table>");
-    let rows: [(&str, String); 16] = [
+    let rows: [(&str, String); 18] = [
         ("frames", m.frames.to_string()),
         (
             "valid frames",
@@ -152,6 +162,22 @@ fn summary_table(h: &mut String, m: &Metrics) {
         ("frames TRACKING", m.modes[1].to_string()),
         ("frames COASTING", m.modes[2].to_string()),
         ("frames LOST", m.modes[3].to_string()),
+        (
+            "refined frames (of valid)",
+            match m.refined_fraction {
+                Some(f) => format!("{} ({:.1} %)", m.refined_frames, 100.0 * f),
+                None => format!("{} (undefined: no valid frame)", m.refined_frames),
+            },
+        ),
+        (
+            "NEES mean / inside 95 % (frames)",
+            match (m.nees_mean, m.nees_inside_95) {
+                (Some(mean), Some(inside)) => {
+                    format!("{mean:.2} / {:.1} % ({})", 100.0 * inside, m.nees_frames)
+                }
+                _ => "undefined: no valid frame with a usable covariance".to_owned(),
+            },
+        ),
     ];
     for (k, v) in rows {
         let _ = write!(
@@ -160,6 +186,26 @@ fn summary_table(h: &mut String, m: &Metrics) {
         );
     }
     h.push_str("</table>");
+}
+
+/// What the refinement rows mean.
+fn refinement_note(h: &mut String, m: &Metrics) {
+    let part = match m.nees_covariance {
+        NeesCovariance::Full => "its full 6×6 covariance Σ",
+        NeesCovariance::Diagonal => "the diagonal of its covariance Σ (only that was known)",
+    };
+    let _ = write!(
+        h,
+        "<p>Refined frames are the valid poses the node refined against the target model (the \
+         rest are the network's estimate). The NEES (normalised estimation error squared) \
+         e<sup>T</sup>Σ<sup>-1</sup>e checks the covariance the node publishes against the true \
+         error e = (log(R<sub>true</sub>R<sub>est</sub><sup>T</sup>) in rad, t<sub>true</sub> − \
+         t<sub>est</sub> in m), with {part}, over the valid frames whose covariance is finite and \
+         positive definite. A calibrated covariance gives a mean NEES near 6 (six degrees of \
+         freedom) and about 95 % of frames inside χ²<sub>6</sub>'s 95 % quantile, \
+         {NEES_CHI2_6_95:.2}; a mean well above 6 or fewer inside means the covariance is \
+         overconfident (too small), a mean well below 6, too cautious.</p>"
+    );
 }
 
 fn range_table(h: &mut String, m: &Metrics) {
@@ -172,4 +218,79 @@ fn range_table(h: &mut String, m: &Metrics) {
         );
     }
     h.push_str("</table>");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hil::Criteria;
+    use crate::score::{RANGE_BIN_M, SpeedPlus, score};
+
+    fn rec(seq: u64, refined: bool, var: f64) -> FrameRecord {
+        let mut covariance = [[0.0; 6]; 6];
+        for (k, c) in covariance.iter_mut().enumerate() {
+            c[k] = var;
+        }
+        FrameRecord {
+            seq,
+            t_ns: seq * 200_000_000,
+            mode: 1,
+            valid: true,
+            est_t: [0.01 * seq as f64, 0.0, 2.0],
+            est_q: [1.0, 0.0, 0.0, 0.0],
+            true_t: [0.0, 0.0, 2.0],
+            true_q: [1.0, 0.0, 0.0, 0.0],
+            latency_us: 900,
+            rejected: false,
+            recomputes: 0,
+            refined,
+            covariance,
+        }
+    }
+
+    #[test]
+    fn the_report_shows_refined_fraction_nees_and_what_they_mean() {
+        let dir = tempfile::tempdir().unwrap();
+        let recs: Vec<FrameRecord> = (0..8).map(|k| rec(k, k % 2 == 0, 1e-4)).collect();
+        let m = score(&recs, SpeedPlus::default(), RANGE_BIN_M);
+        let crit = Criteria {
+            max_nees_mean: Some(8.0),
+            ..Criteria::default()
+        }
+        .evaluate(&m);
+        write_report(dir.path(), "t", &recs, &m, &crit, &[]).unwrap();
+        let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
+        // NEES of frame k = k² (1 cm off per seq, 1 cm² variance): mean 17.5, 4 of 8 ≤ 12.59
+        for needle in [
+            "refined frames (of valid)</th><td>4 (50.0 %)",
+            "NEES mean / inside 95 % (frames)</th><td>17.50 / 50.0 % (8)",
+            "model (the rest are the network's estimate)",
+            "mean NEES near 6 (six degrees of freedom)",
+            "about 95 % of frames inside",
+            "its full 6×6 covariance",
+            "<div id=\"nees\"><svg",
+        ] {
+            assert!(html.contains(needle), "`{needle}` not in the report");
+        }
+        assert!(dir.path().join("plots/nees.svg").is_file());
+
+        // no usable covariance: the rows and the criterion say undefined, the plot says why
+        let unknown: Vec<FrameRecord> = (0..3).map(|k| rec(k, false, f64::NAN)).collect();
+        let m = score(&unknown, SpeedPlus::default(), RANGE_BIN_M);
+        let crit = Criteria {
+            max_nees_mean: Some(8.0),
+            ..Criteria::default()
+        }
+        .evaluate(&m);
+        write_report(dir.path(), "t", &unknown, &m, &crit, &[]).unwrap();
+        let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
+        for needle in [
+            "undefined: no valid frame with a usable covariance",
+            "<td>undefined (no valid pose with a finite, positive-definite covariance)</td><td class=\"fail\">FAIL",
+            "FAIL: see the criteria below",
+            "NEES per frame: no valid frame",
+        ] {
+            assert!(html.contains(needle), "`{needle}` not in the report");
+        }
+    }
 }

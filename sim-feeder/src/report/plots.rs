@@ -4,7 +4,7 @@
 use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 
-use crate::score::{FrameRecord, MODE_NAMES, errors};
+use crate::score::{FrameRecord, MODE_NAMES, NEES_CHI2_6_95, errors, nees};
 
 /// An SVG document.
 pub(super) type Svg = String;
@@ -308,6 +308,54 @@ pub(super) fn latency_histogram(recs: &[FrameRecord]) -> Svg {
                 [(i as u32 * width, 0), ((i as u32 + 1) * width, *n as u32)],
                 BLUE.mix(0.7).filled(),
             )
+        }))
+        .map_err(|e| e.to_string())?;
+        Ok(())
+    })
+}
+
+/// NEES per valid frame with a usable covariance (log y; red: refined, blue: not), with 6 (the
+/// mean of a calibrated covariance) and χ²₆'s 95 % quantile as lines.
+pub(super) fn nees_per_frame(recs: &[FrameRecord]) -> Svg {
+    svg(900, 320, |root| {
+        let pts: Vec<(f64, f64, bool)> = recs
+            .iter()
+            .filter(|r| r.valid)
+            .filter_map(|r| nees(r).map(|v| (r.seq as f64, v, r.refined)))
+            .collect();
+        let (s0, s1) = range_of(recs.iter().map(|r| r.seq as f64));
+        // a NEES of 0 (an exact estimate) sits on the bottom edge
+        let positive = || pts.iter().map(|p| p.1).filter(|v| *v > 0.0);
+        let lo = positive().fold(1.0f64, f64::min) / 2.0;
+        let hi = pts.iter().map(|p| p.1).fold(NEES_CHI2_6_95, f64::max) * 2.0;
+        let caption = if pts.is_empty() {
+            "NEES per frame: no valid frame with a finite, positive-definite covariance"
+        } else {
+            "NEES per frame (log; red: refined, blue: not; lines: 6 and the chi2(6) 95 % quantile)"
+        };
+        let mut c = ChartBuilder::on(&root)
+            .margin(8)
+            .x_label_area_size(24)
+            .y_label_area_size(60)
+            .caption(caption, ("sans-serif", 14))
+            .build_cartesian_2d(s0..s1, (lo..hi).log_scale())
+            .map_err(|e| e.to_string())?;
+        c.configure_mesh()
+            .light_line_style(WHITE)
+            .x_desc("seq")
+            .y_desc("NEES")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (level, color) in [(6.0, BLACK), (NEES_CHI2_6_95, RED)] {
+            c.draw_series(LineSeries::new(
+                [(s0, level), (s1, level)],
+                color.mix(0.6).stroke_width(1),
+            ))
+            .map_err(|e| e.to_string())?;
+        }
+        c.draw_series(pts.iter().map(|&(seq, v, refined)| {
+            let color = if refined { RED } else { BLUE };
+            Circle::new((seq, v.max(lo)), 2, color.filled())
         }))
         .map_err(|e| e.to_string())?;
         Ok(())

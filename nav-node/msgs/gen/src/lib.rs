@@ -58,13 +58,14 @@ pub fn layouts() -> Vec<StructLayout> {
         }),
         layout!(PoseEstimate => "NavPoseEstimate" {
             layout_version, mode, seq, t_ns, publish_time_ns, age_ns, flags, recompute_count,
-            consecutive_rejects, reject_reason, r, q, t, orth_residual, det_r, latency_us, model_id
+            consecutive_rejects, reject_reason, r, q, t, orth_residual, det_r, latency_us, model_id,
+            covariance, refine_status, refine_iterations, depth_inliers, edge_inliers
         }),
         layout!(NodeHealth => "NavNodeHealth" {
             layout_version, mode, publish_time_ns, uptime_ns, flags, reserved, frames_in, poses_out,
             frames_rejected, rejected_by_reason, gate_rejects, recomputes, deadline_misses,
             skipped_frames, last_seq, last_t_ns, input_age_ns, latency_p50_us, latency_p99_us,
-            latency_max_us, reserved2, model_id
+            latency_max_us, reserved2, model_id, refined, refine_failures_by_reason
         }),
         layout!(CommandRequest => "NavCommandRequest" { layout_version, command, request_id }),
         layout!(CommandResponse => "NavCommandResponse" { layout_version, status, request_id, health }),

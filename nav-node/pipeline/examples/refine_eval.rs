@@ -1,0 +1,305 @@
+//! Refinement figures on recordings with ground truth (sim-feeder MCAP files).
+//!
+//! ```text
+//! cargo run --release -p nav-pipeline --example refine_eval -- floor    CONFIG REC.mcap...
+//! cargo run --release -p nav-pipeline --example refine_eval -- pipeline CONFIG REC.mcap...
+//! ```
+//! `floor`: each frame's truth perturbed by a seeded random rotation and translation
+//! (`NAV_PERTURB_DEG`, default 5; `NAV_PERTURB_M`, default 0.03), refined with the depth term
+//! alone, the image term alone and both: what the refinement can reach, and its basin.
+//! `pipeline`: the whole pipeline with refinement off and on (the config's `[refine]`, forced on
+//! for the second run): errors of the published poses, the refined fraction, the covariance's
+//! calibration (mean NEES over 6 degrees of freedom, and the fraction inside the 95 % ellipsoid)
+//! and the refine stage's latency. One JSON object per line on stdout, a table on stderr.
+
+use std::path::Path;
+
+use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
+use nav_msgs::*;
+use nav_pipeline::manifest::Manifest;
+use nav_pipeline::refine::model::TargetModel;
+use nav_pipeline::refine::raster::Pinhole;
+use nav_pipeline::refine::terms::FrameView;
+use nav_pipeline::refine::{Grids, Refiner};
+use nav_pipeline::{Pipeline, PipelineConfig, so3};
+use nav_recording::Recording;
+use nav_recording::pose::Pose;
+use nav_recording::source::{RecordingSource, next_owned_frame};
+
+type Frame = (FrameHeader, Vec<u8>, Pose);
+
+fn frames(path: &Path) -> anyhow::Result<Vec<Frame>> {
+    let rec = Recording::open(path)?;
+    let truth: Vec<Pose> = rec
+        .frames()?
+        .map(|f| f.map(|f| f.truth.expect("recording with truth")))
+        .collect::<Result<_, _>>()?;
+    let mut src = RecordingSource::new(&rec)?;
+    let mut out = Vec::new();
+    for p in truth {
+        let (h, b) = next_owned_frame(&mut src).expect("as many frames as truths")?;
+        out.push((h, b, p));
+    }
+    Ok(out)
+}
+
+fn view<'a>(h: &'a FrameHeader, b: &'a [u8]) -> FrameView<'a> {
+    FrameView {
+        payload: b,
+        rgb: &h.rgb,
+        depth: &h.depth,
+        k: Pinhole {
+            fx: h.fx as f64,
+            fy: h.fy as f64,
+            cx: h.cx as f64,
+            cy: h.cy as f64,
+            width: h.rgb.width as usize,
+            height: h.rgb.height as usize,
+        },
+    }
+}
+
+/// Errors of (r, t) against the truth: e_q in degrees, e_t normalised.
+fn errors(r: &Rotation3<f64>, t: &Vector3<f64>, truth: &Pose) -> (f64, f64) {
+    (
+        so3::angle_between(r, &truth.rotation).to_degrees(),
+        (t - truth.translation).norm() / truth.translation.norm(),
+    )
+}
+
+/// NEES of (r, t) with covariance `c` against the truth.
+fn nees(r: &Rotation3<f64>, t: &Vector3<f64>, c: &[[f64; 6]; 6], truth: &Pose) -> f64 {
+    let dth = so3::log(&(truth.rotation * r.inverse()));
+    let dt = truth.translation - t;
+    let e = Vector6::new(dth.x, dth.y, dth.z, dt.x, dt.y, dt.z);
+    let m = Matrix6::from_fn(|i, j| c[i][j]);
+    match m.try_inverse() {
+        Some(inv) => (e.transpose() * inv * e)[(0, 0)],
+        None => f64::NAN,
+    }
+}
+
+/// A small deterministic generator (xorshift), for the perturbations.
+struct Rng(u64);
+
+impl Rng {
+    fn unit(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn direction(&mut self) -> Vector3<f64> {
+        loop {
+            let v =
+                Vector3::new(self.unit(), self.unit(), self.unit()) * 2.0 - Vector3::repeat(1.0);
+            if v.norm() > 0.1 && v.norm() <= 1.0 {
+                return v.normalize();
+            }
+        }
+    }
+}
+
+#[derive(Default)]
+struct Acc {
+    n: usize,
+    ok: usize,
+    e_q: Vec<f64>,
+    e_t: Vec<f64>,
+    nees: Vec<f64>,
+    refine_us: Vec<f64>,
+}
+
+impl Acc {
+    fn report(&mut self, name: &str) {
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let mut lat = self.refine_us.clone();
+        let lat = nav_stats::Summary::of(&mut lat);
+        let inside = self.nees.iter().filter(|x| **x <= 12.592).count() as f64
+            / self.nees.len().max(1) as f64;
+        let mut eq = self.e_q.clone();
+        let p95 = nav_stats::Summary::of(&mut eq)
+            .map_or(0.0, |_| nav_stats::percentile_sorted(&eq, 0.95));
+        eprintln!(
+            "{name:<34} n {:>5}  refined {:>5.1} %  e_q {:>7.3}° (p95 {:>6.3}°)  e_t {:.5}  NEES {:>6.2}  in 95 % {:>5.1} %  refine p50/p99 {:>5.0}/{:>5.0} µs",
+            self.n,
+            100.0 * self.ok as f64 / self.n.max(1) as f64,
+            mean(&self.e_q),
+            p95,
+            mean(&self.e_t),
+            mean(&self.nees),
+            100.0 * inside,
+            lat.map_or(0.0, |s| s.p50),
+            lat.map_or(0.0, |s| s.p99),
+        );
+        println!(
+            "{}",
+            serde_json::json!({
+                "case": name, "frames": self.n, "refined_fraction": self.ok as f64 / self.n.max(1) as f64,
+                "e_q_mean_deg": mean(&self.e_q), "e_q_p95_deg": p95, "e_t_mean": mean(&self.e_t),
+                "nees_mean": mean(&self.nees), "inside_95": inside,
+                "refine_p50_us": lat.map_or(0.0, |s| s.p50), "refine_p99_us": lat.map_or(0.0, |s| s.p99),
+            })
+        );
+    }
+}
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    anyhow::ensure!(
+        args.len() >= 3,
+        "usage: refine_eval floor|pipeline CONFIG REC.mcap..."
+    );
+    let config = Path::new(&args[1]);
+    let cfg = PipelineConfig::from_toml(&std::fs::read_to_string(config)?)?;
+    let manifest_path = {
+        let t: toml::Table = toml::from_str(&std::fs::read_to_string(config)?)?;
+        let rel = t["model"]["manifest"]
+            .as_str()
+            .unwrap_or_default()
+            .to_string();
+        config.parent().unwrap_or(Path::new(".")).join(rel)
+    };
+    let manifest = Manifest::load(&manifest_path)?;
+    manifest.verify_files()?;
+    let mut all: Vec<Frame> = Vec::new();
+    for p in &args[2..] {
+        all.extend(frames(Path::new(p))?);
+    }
+    match args[0].as_str() {
+        "floor" => floor(&cfg, &manifest, &all),
+        "pipeline" => pipeline(&cfg, &manifest, &args[2..]),
+        m => anyhow::bail!("mode `{m}`: floor or pipeline"),
+    }
+}
+
+fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Result<()> {
+    let deg: f64 = std::env::var("NAV_PERTURB_DEG")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(5.0);
+    let m: f64 = std::env::var("NAV_PERTURB_M")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.03);
+    let target = manifest.target.as_ref().expect("manifest [target]");
+    let model = TargetModel::load(&manifest.resolve(&target.file), cfg.refine.crease_angle_deg)?;
+    let h0 = &all[0].0;
+    let grids = Grids {
+        rgb: (h0.rgb.width as usize, h0.rgb.height as usize),
+        depth: (h0.depth.width as usize, h0.depth.height as usize),
+    };
+    let mut start = Acc::default();
+    for (name, depth, image) in [
+        ("depth term", true, false),
+        ("image term", false, true),
+        ("both", true, true),
+    ] {
+        let mut rc = cfg.refine;
+        (rc.enabled, rc.depth_term, rc.image_term) = (true, depth, image);
+        // the perturbation is the prior here: its size is what the prior should say
+        rc.prior_sigma_rot_deg = [deg / 3f64.sqrt(); 3];
+        rc.prior_sigma_t_m = [m / 3f64.sqrt(); 3];
+        let mut refiner = Refiner::new(rc, model.clone(), grids);
+        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+        let mut acc = Acc::default();
+        let mut statuses = [0u32; NAV_REFINE_REASON_SLOTS];
+        for (h, b, truth) in all {
+            let r0 = so3::exp(&(rng.direction() * deg.to_radians())) * truth.rotation;
+            let t0 = truth.translation + rng.direction() * m;
+            if name == "depth term" {
+                let (eq, et) = errors(&r0, &t0, truth);
+                start.n += 1;
+                start.e_q.push(eq);
+                start.e_t.push(et);
+            }
+            let t = std::time::Instant::now();
+            let out = refiner.refine(&view(h, b), r0, t0);
+            acc.refine_us.push(t.elapsed().as_secs_f64() * 1e6);
+            acc.n += 1;
+            // the floor is what the refinement reaches: every frame's result, gated or not
+            statuses[out.status as usize] += 1;
+            let (eq, et) = errors(&out.r, &out.t, truth);
+            acc.e_q.push(eq);
+            acc.e_t.push(et);
+            if out.status == NAV_REFINE_OK {
+                acc.ok += 1;
+                acc.nees.push(nees(&out.r, &out.t, &out.covariance, truth));
+            }
+        }
+        if name == "depth term" {
+            start.report(&format!("start ({deg}° / {m} m)"));
+        }
+        acc.report(name);
+        eprintln!("  fit gate verdicts by NAV_REFINE_* code: {statuses:?}");
+    }
+    Ok(())
+}
+
+fn pipeline(cfg: &PipelineConfig, manifest: &Manifest, recs: &[String]) -> anyhow::Result<()> {
+    for (name, on) in [
+        ("network (refine off)", false),
+        ("refined (refine on)", true),
+    ] {
+        let mut c = cfg.clone();
+        c.refine.enabled = on;
+        let mut p = Pipeline::new(&c, manifest)?;
+        let mut acc = Acc::default();
+        let mut only_refined = Acc::default();
+        let mut axis = [0.0f64; 6];
+        let mut reasons = [0u64; NAV_REFINE_REASON_SLOTS];
+        for rec in recs {
+            p.reset();
+            for (h, b, truth) in frames(Path::new(rec))? {
+                let pose = p.process(&h, &b)?.pose;
+                if pose.flags & NAV_POSE_FLAG_VALID == 0 {
+                    continue;
+                }
+                let r = so3::rotation_from_row_major(&pose.r);
+                let t = Vector3::from(pose.t);
+                let (eq, et) = errors(&r, &t, &truth);
+                acc.n += 1;
+                acc.e_q.push(eq);
+                acc.e_t.push(et);
+                acc.nees.push(nees(&r, &t, &pose.covariance, &truth));
+                acc.refine_us.push(pose.latency_us[NAV_STAGE_REFINE] as f64);
+                acc.ok += usize::from(pose.flags & NAV_POSE_FLAG_REFINED != 0);
+                let d = so3::log(&(truth.rotation * r.inverse()));
+                let e = truth.translation - t;
+                for k in 0..3 {
+                    axis[k] += d[k] * d[k];
+                    axis[k + 3] += e[k] * e[k];
+                }
+                if pose.flags & NAV_POSE_FLAG_REFINED != 0 {
+                    only_refined.n += 1;
+                    only_refined.ok += 1;
+                    only_refined.e_q.push(eq);
+                    only_refined.e_t.push(et);
+                    only_refined
+                        .nees
+                        .push(nees(&r, &t, &pose.covariance, &truth));
+                }
+                reasons[pose.refine_status as usize] += 1;
+            }
+        }
+        acc.report(name);
+        {
+            let n = acc.n.max(1) as f64;
+            eprintln!(
+                "  RMS error per camera axis (valid poses): rotation x {:.3}° y {:.3}° z {:.3}°, translation x {:.2} y {:.2} z {:.2} mm",
+                (axis[0] / n).sqrt().to_degrees(),
+                (axis[1] / n).sqrt().to_degrees(),
+                (axis[2] / n).sqrt().to_degrees(),
+                (axis[3] / n).sqrt() * 1e3,
+                (axis[4] / n).sqrt() * 1e3,
+                (axis[5] / n).sqrt() * 1e3
+            );
+        }
+        if on {
+            only_refined.report("  of which refined");
+            eprintln!("  refine outcomes by NAV_REFINE_* code: {reasons:?}");
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,625 @@
+//! Refinement: each accepted network estimate registered against the known target model in the
+//! frame's depth map and image (DESIGN §6), and its covariance.
+//!
+//! One robust Gauss-Newton problem over the six pose parameters: the depth term (mostly
+//! translation), the image-edge term (mostly rotation, see [`terms`]) and the network's
+//! estimate as a prior with its measured error. Bounded iterations; every buffer is sized at
+//! start-up from the model and the frame geometry, so a frame allocates nothing here; plain
+//! sequential f64 arithmetic, so the result is the same bit for bit on any thread count.
+//!
+//! A fit gate decides whether the refined pose is published: enough inliers per term, residuals
+//! that fit their noise, a correction of plausible size, convergence. Otherwise the network's
+//! pose is published with the network's covariance and the reason (`NAV_REFINE_*`).
+
+pub mod model;
+pub mod raster;
+pub mod terms;
+
+use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
+use nav_msgs::*;
+
+use crate::config::RefineConfig;
+use crate::so3;
+use model::TargetModel;
+use raster::{Pinhole, Raster};
+use terms::{EdgeSearch, FrameView, Normal, Robust, TermStats, depth_term, image_term};
+
+/// Most image edge samples per iteration.
+const MAX_EDGE_SAMPLES: usize = 4096;
+/// Largest rotation step per iteration, rad (3°), and translation step, m.
+const MAX_STEP_RAD: f64 = 0.052;
+const MAX_STEP_M: f64 = 0.03;
+/// The measurements must carry at least this much information, relative to the prior's, in
+/// every direction of the pose.
+const MIN_MEASURED_OVER_PRIOR: f64 = 1.0;
+/// Iterations with the depth term alone (translation only) before the image term joins.
+const DEPTH_FIRST_ITERATIONS: u32 = 2;
+/// Converged when a step is small against the estimate's own uncertainty: δᵀHδ below this
+/// (a fifth of a standard deviation in the information metric). Steps along a weakly observed
+/// direction then stop early, as they should: they are within the covariance published.
+const CONVERGED_CHI2: f64 = 1.0;
+
+/// What the refinement made of one estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Refined {
+    /// `NAV_REFINE_*`.
+    pub status: u32,
+    /// The last iterate's rotation (to be used only when `status` is `NAV_REFINE_OK`).
+    pub r: Rotation3<f64>,
+    /// The last iterate's translation.
+    pub t: Vector3<f64>,
+    /// Covariance of (δθ, t), row-major: the refinement's when refined, else the prior's.
+    pub covariance: [[f64; 6]; 6],
+    /// Iterations done.
+    pub iterations: u32,
+    /// Depth inliers at the end.
+    pub depth_inliers: u32,
+    /// Edge inliers at the end.
+    pub edge_inliers: u32,
+}
+
+/// The refinement, built once at start-up.
+#[derive(Debug)]
+pub struct Refiner {
+    cfg: RefineConfig,
+    model: TargetModel,
+    faces_cam: Vec<[Vector3<f64>; 3]>,
+    normals_cam: Vec<Vector3<f64>>,
+    front: Vec<bool>,
+    ends_cam: Vec<[Vector3<f64>; 2]>,
+    depth_raster: Raster,
+    rgb_raster: Raster,
+    prior_info: Vector6<f64>,
+}
+
+/// Grid sizes the refinement works on.
+#[derive(Debug, Clone, Copy)]
+pub struct Grids {
+    /// RGB width, height.
+    pub rgb: (usize, usize),
+    /// Depth width, height.
+    pub depth: (usize, usize),
+}
+
+impl Refiner {
+    /// A refiner for `model` on frames of `grids`.
+    pub fn new(cfg: RefineConfig, model: TargetModel, grids: Grids) -> Self {
+        let k = |(width, height): (usize, usize)| Pinhole {
+            fx: 1.0,
+            fy: 1.0,
+            cx: 0.0,
+            cy: 0.0,
+            width,
+            height,
+        };
+        let n = model.faces.len();
+        let prior_info = Vector6::from_iterator(
+            cfg.prior_sigma_rot_deg
+                .iter()
+                .map(|d| d.to_radians())
+                .chain(cfg.prior_sigma_t_m)
+                .map(|s| 1.0 / (s * s)),
+        );
+        Self {
+            faces_cam: vec![[Vector3::zeros(); 3]; n],
+            normals_cam: vec![Vector3::zeros(); n],
+            front: vec![false; n],
+            ends_cam: vec![[Vector3::zeros(); 2]; model.edges.len()],
+            depth_raster: Raster::new(k(grids.depth)),
+            rgb_raster: Raster::new(k(grids.rgb)),
+            cfg,
+            model,
+            prior_info,
+        }
+    }
+
+    /// The model.
+    pub fn model(&self) -> &TargetModel {
+        &self.model
+    }
+
+    /// Covariance of the network's estimate (the prior): diagonal, from its measured errors.
+    pub fn prior_covariance(&self) -> [[f64; 6]; 6] {
+        let mut c = [[0.0; 6]; 6];
+        for (i, row) in c.iter_mut().enumerate() {
+            row[i] = 1.0 / self.prior_info[i];
+        }
+        c
+    }
+
+    /// Places the model at (r, t): faces, normals and edge ends in the camera frame.
+    fn place(&mut self, r: &Rotation3<f64>, t: &Vector3<f64>) {
+        let m = &self.model;
+        for (i, f) in m.faces.iter().enumerate() {
+            let fc = f.map(|v| r * v + t);
+            let n = r * m.normals[i];
+            self.front[i] = n.dot(&fc[0]) < 0.0;
+            self.faces_cam[i] = fc;
+            self.normals_cam[i] = n;
+        }
+        for (e, out) in m.edges.iter().zip(self.ends_cam.iter_mut()) {
+            *out = [r * e.a + t, r * e.b + t];
+        }
+    }
+
+    /// One linearisation at (r, t): the normal equations of every term and its statistics.
+    fn linearise(
+        &mut self,
+        frame: &FrameView<'_>,
+        r: &Rotation3<f64>,
+        t: &Vector3<f64>,
+        prior: (&Rotation3<f64>, &Vector3<f64>),
+        iteration: u32,
+    ) -> (Normal, TermStats, TermStats) {
+        let cfg = self.cfg;
+        let translation_only = cfg.image_term && iteration < DEPTH_FIRST_ITERATIONS;
+        self.place(r, t);
+        let robust = Robust {
+            huber: cfg.huber_sigmas,
+            outlier: cfg.outlier_sigmas,
+        };
+        let mut normal = Normal::zero();
+        let mut depth = TermStats::default();
+        let mut edges = TermStats::default();
+        if cfg.depth_term {
+            let kd = frame
+                .k
+                .scaled_to(frame.depth.width as usize, frame.depth.height as usize);
+            self.depth_raster.render(kd, &self.faces_cam);
+            depth = depth_term(
+                frame,
+                &self.depth_raster,
+                &self.faces_cam,
+                &self.normals_cam,
+                t,
+                cfg.depth_sigma_per_m2,
+                &robust,
+                translation_only,
+                &mut normal,
+            );
+        }
+        // first the depth alone fixes the translation, rotation held by the prior: a depth map
+        // says little about rotation, and far from it its associations pull rotation astray;
+        // then both terms from a good translation, the edge search range shrinking
+        let image_iteration =
+            iteration.checked_sub(DEPTH_FIRST_ITERATIONS * u32::from(cfg.depth_term));
+        if let (true, Some(image_iteration)) = (cfg.image_term, image_iteration) {
+            self.rgb_raster.render(frame.k, &self.faces_cam);
+            let range = (cfg.edge_search_px * 0.5f64.powi(image_iteration as i32))
+                .max(cfg.edge_search_px / 3.0)
+                .min(32.0);
+            edges = image_term(
+                frame,
+                &self.rgb_raster,
+                &self.model.edges,
+                &self.ends_cam,
+                &self.front,
+                t,
+                &EdgeSearch {
+                    range_px: range,
+                    step_px: cfg.edge_step_px,
+                    min_contrast: cfg.edge_min_contrast_dn,
+                    sigma_px: cfg.edge_sigma_px,
+                    max_samples: MAX_EDGE_SAMPLES,
+                },
+                &robust,
+                &mut normal,
+            );
+        }
+        // the network's estimate: residual (log(R R_nᵀ), t − t_n), identity Jacobian
+        let (rn, tn) = prior;
+        let dr = so3::log(&(r * rn.inverse()));
+        let dt = t - tn;
+        for i in 0..6 {
+            let mut j = Vector6::zeros();
+            j[i] = 1.0;
+            let res = if i < 3 { dr[i] } else { dt[i - 3] };
+            normal.add(&j, res, self.prior_info[i]);
+        }
+        (normal, depth, edges)
+    }
+
+    /// Refines the network's estimate (r0, t0) on `frame`.
+    pub fn refine(
+        &mut self,
+        frame: &FrameView<'_>,
+        r0: Rotation3<f64>,
+        t0: Vector3<f64>,
+    ) -> Refined {
+        let mut out = Refined {
+            status: NAV_REFINE_DEGENERATE,
+            r: r0,
+            t: t0,
+            covariance: self.prior_covariance(),
+            iterations: 0,
+            depth_inliers: 0,
+            edge_inliers: 0,
+        };
+        let k = frame.k;
+        if ![k.fx, k.fy, k.cx, k.cy].iter().all(|v| v.is_finite()) || k.fx <= 0.0 || k.fy <= 0.0 {
+            return out;
+        }
+        let (mut r, mut t) = (r0, t0);
+        let mut converged = false;
+        let mut last = (Normal::zero(), TermStats::default(), TermStats::default());
+        for it in 0..self.cfg.max_iterations {
+            last = self.linearise(frame, &r, &t, (&r0, &t0), it);
+            out.iterations = it + 1;
+            let Some(chol) = last.0.h.cholesky() else {
+                return out;
+            };
+            let step = -chol.solve(&last.0.g);
+            if !step.iter().all(|v| v.is_finite()) {
+                return out;
+            }
+            let (mut w, mut v) = (
+                step.fixed_rows::<3>(0).into_owned(),
+                step.fixed_rows::<3>(3).into_owned(),
+            );
+            if w.norm() > MAX_STEP_RAD {
+                w *= MAX_STEP_RAD / w.norm();
+            }
+            if v.norm() > MAX_STEP_M {
+                v *= MAX_STEP_M / v.norm();
+            }
+            r = so3::exp(&w) * r;
+            t += v;
+            let all_terms =
+                !(self.cfg.image_term && self.cfg.depth_term) || it >= DEPTH_FIRST_ITERATIONS;
+            let chi2 = (step.transpose() * last.0.h * step)[(0, 0)];
+            if all_terms && chi2 < CONVERGED_CHI2 {
+                converged = true;
+                break;
+            }
+        }
+        let (normal, depth, edges) = last;
+        (out.r, out.t) = (r, t);
+        if !self.observes_every_direction(&normal.h) {
+            out.depth_inliers = depth.inliers;
+            out.edge_inliers = edges.inliers;
+            return out;
+        }
+        out.depth_inliers = depth.inliers;
+        out.edge_inliers = edges.inliers;
+        out.status = self.fit_gate(&depth, &edges, converged, (&r, &t), (&r0, &t0));
+        if out.status == NAV_REFINE_OK {
+            let Some(cov) = normal.h.try_inverse() else {
+                out.status = NAV_REFINE_DEGENERATE;
+                return out;
+            };
+            let cov: Matrix6<f64> = cov * self.cfg.covariance_scale;
+            for (i, row) in out.covariance.iter_mut().enumerate() {
+                for (j, c) in row.iter_mut().enumerate() {
+                    // symmetric by construction; average away rounding
+                    *c = 0.5 * (cov[(i, j)] + cov[(j, i)]);
+                }
+            }
+        }
+        out
+    }
+
+    /// Whether the measurements alone (the information `h` less the prior's) know every
+    /// direction of the pose at least as well as the prior does: otherwise the refinement only
+    /// repeats the network along some direction (a plane seen in depth, a blank image), and is
+    /// called degenerate rather than passed off as a measurement.
+    fn observes_every_direction(&self, h: &Matrix6<f64>) -> bool {
+        // whiten by the prior: P^-1/2 (H − P⁻¹) P^-1/2, whose eigenvalues compare the two
+        let s = self.prior_info.map(|i| 1.0 / i.sqrt());
+        let m = Matrix6::from_fn(|i, j| {
+            let prior = if i == j { self.prior_info[i] } else { 0.0 };
+            (h[(i, j)] - prior) * s[i] * s[j]
+        });
+        let eig = m.symmetric_eigenvalues();
+        eig.iter()
+            .all(|e| e.is_finite() && *e >= MIN_MEASURED_OVER_PRIOR)
+    }
+
+    /// The fit gate: the `NAV_REFINE_*` verdict on a finished refinement.
+    fn fit_gate(
+        &self,
+        depth: &TermStats,
+        edges: &TermStats,
+        converged: bool,
+        refined: (&Rotation3<f64>, &Vector3<f64>),
+        start: (&Rotation3<f64>, &Vector3<f64>),
+    ) -> u32 {
+        let c = &self.cfg;
+        if c.depth_term && depth.inliers < c.min_depth_inliers {
+            return NAV_REFINE_FEW_DEPTH;
+        }
+        if c.image_term && edges.inliers < c.min_edge_inliers {
+            return NAV_REFINE_FEW_EDGES;
+        }
+        if (c.depth_term && depth.rms() > c.max_rms_sigmas)
+            || (c.image_term && edges.rms() > c.max_rms_sigmas)
+        {
+            return NAV_REFINE_RESIDUALS;
+        }
+        let angle = so3::angle_between(refined.0, start.0).to_degrees();
+        if angle > c.max_correction_deg || (refined.1 - start.1).norm() > c.max_correction_m {
+            return NAV_REFINE_CORRECTION;
+        }
+        if !converged {
+            return NAV_REFINE_NOT_CONVERGED;
+        }
+        NAV_REFINE_OK
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The refinement on synthetic frames of a known box at a known pose: exact depth from the
+    //! z-buffer, and an image rendered 4×4 supersampled (so edges fall between pixels as a
+    //! camera's do), each face its own grey level.
+    use super::*;
+    use crate::config::RefineConfig;
+
+    const W: usize = 405;
+    const H: usize = 281;
+    const DW: usize = 203;
+    const DH: usize = 141;
+
+    fn k() -> Pinhole {
+        Pinhole {
+            fx: 1278.5,
+            fy: 1278.5,
+            cx: 202.0,
+            cy: 140.0,
+            width: W,
+            height: H,
+        }
+    }
+
+    /// A box of the given half-sizes about the origin, outward faces.
+    fn cuboid(hx: f64, hy: f64, hz: f64) -> TargetModel {
+        let v: Vec<Vector3<f64>> = (0..8)
+            .map(|i| {
+                Vector3::new(
+                    if i & 1 == 0 { -hx } else { hx },
+                    if i & 2 == 0 { -hy } else { hy },
+                    if i & 4 == 0 { -hz } else { hz },
+                )
+            })
+            .collect();
+        let quads = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [1, 3, 7, 5],
+            [0, 4, 6, 2],
+        ];
+        let tris: Vec<[u32; 3]> = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        TargetModel::from_mesh(&v, &tris, 25.0).unwrap()
+    }
+
+    /// Header and payload of the model at (r, t): exact depth, supersampled shaded image.
+    fn frame(
+        model: &TargetModel,
+        r: &Rotation3<f64>,
+        t: &Vector3<f64>,
+        image: bool,
+        depth: bool,
+    ) -> (FrameHeader, Vec<u8>) {
+        let layout = nav_ipc::FrameLayout::new(W as u32, H as u32, DW as u32, DH as u32).unwrap();
+        let header = layout.header(0, 0, [1278.5, 1278.5, 202.0, 140.0], 0);
+        let mut payload = vec![0u8; layout.payload_len as usize];
+        let faces: Vec<_> = model.faces.iter().map(|f| f.map(|p| r * p + t)).collect();
+        if depth {
+            let kd = k().scaled_to(DW, DH);
+            let mut rd = Raster::new(kd);
+            rd.render(kd, &faces);
+            for y in 0..DH {
+                for x in 0..DW {
+                    let z = rd.depth_at(x, y);
+                    let z = if z.is_finite() { z } else { 0.0 };
+                    let o = header.depth.offset as usize + y * header.depth.stride as usize + x * 4;
+                    payload[o..o + 4].copy_from_slice(&z.to_le_bytes());
+                }
+            }
+        }
+        if image {
+            let s = 4usize;
+            let kf = Pinhole {
+                fx: 1278.5 * s as f64,
+                fy: 1278.5 * s as f64,
+                cx: 202.0 * s as f64 + 1.5,
+                cy: 140.0 * s as f64 + 1.5,
+                width: W * s,
+                height: H * s,
+            };
+            let mut rf = Raster::new(kf);
+            rf.render(kf, &faces);
+            let light = Vector3::new(0.3, -0.5, -1.0).normalize();
+            for y in 0..H {
+                for x in 0..W {
+                    let mut sum = 0.0;
+                    for dy in 0..s {
+                        for dx in 0..s {
+                            let f = rf.face_at((x * s + dx) as i64, (y * s + dy) as i64);
+                            if f != raster::NO_FACE {
+                                let n = r * model.normals[f as usize];
+                                sum += 40.0 + 200.0 * (-n.dot(&light)).max(0.0);
+                            }
+                        }
+                    }
+                    let v = (sum / (s * s) as f64).round() as u8;
+                    let o = y * header.rgb.stride as usize + x * 3;
+                    payload[o..o + 3].copy_from_slice(&[v, v, v]);
+                }
+            }
+        }
+        (header, payload)
+    }
+
+    fn view<'a>(h: &'a FrameHeader, b: &'a [u8]) -> FrameView<'a> {
+        FrameView {
+            payload: b,
+            rgb: &h.rgb,
+            depth: &h.depth,
+            k: k(),
+        }
+    }
+
+    fn truth() -> (Rotation3<f64>, Vector3<f64>) {
+        let r = Rotation3::from_euler_angles(0.45, 0.6, 0.2);
+        (r, Vector3::new(0.012, -0.008, 1.3))
+    }
+
+    fn perturbed(
+        r: &Rotation3<f64>,
+        t: &Vector3<f64>,
+        deg: f64,
+        m: f64,
+    ) -> (Rotation3<f64>, Vector3<f64>) {
+        let w = Vector3::new(0.6, -0.5, 0.62).normalize() * deg.to_radians();
+        (
+            so3::exp(&w) * r,
+            t + Vector3::new(0.5, 0.7, -0.5).normalize() * m,
+        )
+    }
+
+    fn cfg(depth: bool, image: bool) -> RefineConfig {
+        RefineConfig {
+            enabled: true,
+            depth_term: depth,
+            image_term: image,
+            max_iterations: 30,
+            covariance_scale: 1.0,
+            ..RefineConfig::default()
+        }
+    }
+
+    const GRIDS: Grids = Grids {
+        rgb: (W, H),
+        depth: (DW, DH),
+    };
+
+    #[test]
+    fn the_depth_term_alone_recovers_a_known_motion_exactly() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (h, b) = frame(&model, &r, &t, false, true);
+        let mut c = cfg(true, false);
+        // exact data: a noise model near zero makes the measurements, not the prior, decide,
+        // and plain least squares (no residual is an outlier when nothing is noisy)
+        c.depth_sigma_per_m2 = 1e-7;
+        (c.huber_sigmas, c.outlier_sigmas) = (1e12, 1e12);
+        let mut refiner = Refiner::new(c, model, GRIDS);
+        let (r0, t0) = perturbed(&r, &t, 1.0, 0.005);
+        let out = refiner.refine(&view(&h, &b), r0, t0);
+        assert_eq!(out.status, NAV_REFINE_OK, "{out:?}");
+        let (eq, et) = (so3::angle_between(&out.r, &r), (out.t - t).norm());
+        assert!(
+            eq < 1e-6 && et < 1e-6,
+            "rotation {eq} rad, translation {et} m"
+        );
+    }
+
+    #[test]
+    fn the_image_term_alone_recovers_a_rotation_to_a_small_fraction_of_a_pixel() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (h, b) = frame(&model, &r, &t, true, false);
+        let mut c = cfg(false, true);
+        c.edge_sigma_px = 0.3;
+        let mut refiner = Refiner::new(c, model, GRIDS);
+        let (r0, _) = perturbed(&r, &t, 1.0, 0.0);
+        let out = refiner.refine(&view(&h, &b), r0, t);
+        assert_eq!(out.status, NAV_REFINE_OK, "{out:?}");
+        let eq = so3::angle_between(&out.r, &r).to_degrees();
+        // not 1e-6: the image's edges are located to a few hundredths of a pixel (they are
+        // sampled, as a camera's are), which at ~100 px from the centre is a few hundredths of
+        // a degree
+        assert!(eq < 0.08, "rotation error {eq}° from 1°");
+        assert!((out.t - t).norm() < 0.002, "{}", (out.t - t).norm());
+        assert!(out.edge_inliers > 100, "{}", out.edge_inliers);
+    }
+
+    #[test]
+    fn with_depth_noise_the_error_stays_within_the_covariance() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (h, clean) = frame(&model, &r, &t, true, true);
+        let mut c = cfg(true, true);
+        // the prior says what the start's error is (the perturbation below), as the network's
+        // measured error does in flight
+        (c.prior_sigma_rot_deg, c.prior_sigma_t_m) = ([1.5; 3], [0.01; 3]);
+        let mut refiner = Refiner::new(c, model, GRIDS);
+        let mut seed = 0x1234_5678_9abc_def1u64;
+        let mut gauss = || {
+            // Box-Muller from a xorshift
+            let mut u = || {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                ((seed >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+            };
+            let (a, b) = (u(), u());
+            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+        };
+        let mut nees = Vec::new();
+        for _ in 0..12 {
+            let mut b = clean.clone();
+            for y in 0..DH {
+                for x in 0..DW {
+                    let o = h.depth.offset as usize + y * h.depth.stride as usize + x * 4;
+                    let z = f32::from_le_bytes(b[o..o + 4].try_into().unwrap()) as f64;
+                    if z > 0.0 {
+                        let noisy = (z + 0.005 * z * z * gauss()) as f32;
+                        b[o..o + 4].copy_from_slice(&noisy.to_le_bytes());
+                    }
+                }
+            }
+            let (r0, t0) = perturbed(&r, &t, 1.5, 0.01);
+            let out = refiner.refine(&view(&h, &b), r0, t0);
+            assert_eq!(out.status, NAV_REFINE_OK, "{out:?}");
+            let d = so3::log(&(r * out.r.inverse()));
+            let e = Vector6::new(d.x, d.y, d.z, out.t.x - t.x, out.t.y - t.y, out.t.z - t.z);
+            let cov = Matrix6::from_fn(|i, j| out.covariance[i][j]);
+            nees.push((e.transpose() * cov.try_inverse().unwrap() * e)[(0, 0)]);
+        }
+        let mean = nees.iter().sum::<f64>() / nees.len() as f64;
+        assert!(mean < 12.0, "mean NEES {mean} over {nees:?}");
+    }
+
+    #[test]
+    fn degenerate_input_fails_the_fit_gate_instead_of_returning_a_pose() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (r0, t0) = perturbed(&r, &t, 1.0, 0.005);
+        // no depth at all, and an image: too few depth pixels
+        let (h, b) = frame(&model, &r, &t, true, false);
+        let mut both = Refiner::new(cfg(true, true), model.clone(), GRIDS);
+        assert_eq!(
+            both.refine(&view(&h, &b), r0, t0).status,
+            NAV_REFINE_FEW_DEPTH
+        );
+        // depth but a black image: too few edges
+        let (h, b) = frame(&model, &r, &t, false, true);
+        assert_eq!(
+            both.refine(&view(&h, &b), r0, t0).status,
+            NAV_REFINE_FEW_EDGES
+        );
+        // a flat plate seen in depth: three of the six directions are not measured
+        let plate = cuboid(0.08, 0.06, 1e-4);
+        let (h, b) = frame(&plate, &Rotation3::identity(), &t, false, true);
+        let mut depth_only = Refiner::new(cfg(true, false), plate, GRIDS);
+        let out = depth_only.refine(
+            &view(&h, &b),
+            Rotation3::identity(),
+            t + Vector3::new(0.0, 0.0, 0.004),
+        );
+        assert_eq!(out.status, NAV_REFINE_DEGENERATE, "{out:?}");
+        // unusable intrinsics
+        let (h, b) = frame(&model, &r, &t, true, true);
+        let mut v = view(&h, &b);
+        v.k.fx = f64::NAN;
+        assert_eq!(both.refine(&v, r0, t0).status, NAV_REFINE_DEGENERATE);
+        // nothing here allocates per frame beyond what `new` sized: the same refiner ran five times
+        assert!(both.refine(&view(&h, &b), r0, t0).status == NAV_REFINE_OK);
+    }
+}

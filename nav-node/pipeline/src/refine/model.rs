@@ -1,0 +1,458 @@
+//! The target model: a triangle mesh read from the PLY file the manifest names
+//! (`sim-feeder target-model` writes it), with what the refinement needs prepared at start-up:
+//! face planes, and the mesh edges with their adjacent faces (welded by position, so that a
+//! flat-shaded file with duplicated vertices still has its topology).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector3;
+
+/// Why a target model could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelFileError {
+    /// The file could not be read.
+    #[error("target model {path}: cannot read it")]
+    Read {
+        /// File.
+        path: PathBuf,
+        /// The system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not a PLY mesh this reader takes.
+    #[error("target model {path}: {message}")]
+    Format {
+        /// File.
+        path: PathBuf,
+        /// What is wrong, with the value.
+        message: String,
+    },
+}
+
+/// Most faces a target model may have (the refinement's buffers are sized from the model).
+pub const MAX_FACES: usize = 200_000;
+
+/// A mesh edge and the faces on either side (`u32::MAX` for a border edge).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Edge {
+    /// End points, target frame, m.
+    pub a: Vector3<f64>,
+    /// Second end point.
+    pub b: Vector3<f64>,
+    /// The faces sharing the edge.
+    pub faces: [u32; 2],
+    /// The faces meet at more than the crease angle (or it is a border): an edge in the image
+    /// wherever it is seen, not only on the silhouette.
+    pub crease: bool,
+}
+
+/// The target mesh, target frame R (DESIGN §4), metres.
+#[derive(Debug, Clone)]
+pub struct TargetModel {
+    /// Vertices of each face, counter-clockwise seen from outside.
+    pub faces: Vec<[Vector3<f64>; 3]>,
+    /// Outward unit normal of each face.
+    pub normals: Vec<Vector3<f64>>,
+    /// Edges with their faces.
+    pub edges: Vec<Edge>,
+    /// Radius of the bounding sphere about the target origin, m.
+    pub radius: f64,
+}
+
+impl TargetModel {
+    /// Reads a PLY mesh (binary little-endian or ASCII; vertex x, y, z as float or double;
+    /// faces as lists of vertex indices, polygons split into fans) and prepares its edges:
+    /// faces meeting at more than `crease_angle_deg` make a crease.
+    pub fn load(path: &Path, crease_angle_deg: f64) -> Result<Self, ModelFileError> {
+        let bytes = std::fs::read(path).map_err(|source| ModelFileError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        let (vertices, faces) = parse_ply(&bytes).map_err(|message| ModelFileError::Format {
+            path: path.to_owned(),
+            message,
+        })?;
+        Self::from_mesh(&vertices, &faces, crease_angle_deg).map_err(|message| {
+            ModelFileError::Format {
+                path: path.to_owned(),
+                message,
+            }
+        })
+    }
+
+    /// A model from vertices and triangles (indices into `vertices`); degenerate triangles are
+    /// dropped.
+    pub fn from_mesh(
+        vertices: &[Vector3<f64>],
+        triangles: &[[u32; 3]],
+        crease_angle_deg: f64,
+    ) -> Result<Self, String> {
+        let mut faces = Vec::with_capacity(triangles.len());
+        let mut normals = Vec::with_capacity(triangles.len());
+        for (i, t) in triangles.iter().enumerate() {
+            let v = t.map(|k| vertices.get(k as usize).copied());
+            let [Some(a), Some(b), Some(c)] = v else {
+                return Err(format!(
+                    "face {i} names vertex {:?}, the file has {} vertices",
+                    t,
+                    vertices.len()
+                ));
+            };
+            let n = (b - a).cross(&(c - a));
+            if n.norm() > 1e-12 && [a, b, c].iter().all(|p| p.iter().all(|x| x.is_finite())) {
+                faces.push([a, b, c]);
+                normals.push(n.normalize());
+            }
+        }
+        if faces.is_empty() {
+            return Err("no usable triangle (all empty, degenerate or not finite)".into());
+        }
+        if faces.len() > MAX_FACES {
+            return Err(format!(
+                "{} faces, the node takes at most {MAX_FACES}",
+                faces.len()
+            ));
+        }
+        let edges = edges(&faces, &normals, crease_angle_deg.to_radians().cos());
+        let radius = faces.iter().flatten().map(|p| p.norm()).fold(0.0, f64::max);
+        Ok(Self {
+            faces,
+            normals,
+            edges,
+            radius,
+        })
+    }
+}
+
+/// Position key for welding: the bit patterns of the coordinates (the writer stores each
+/// position once per normal, bit for bit).
+fn key(p: &Vector3<f64>) -> [u64; 3] {
+    [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
+}
+
+fn edges(faces: &[[Vector3<f64>; 3]], normals: &[Vector3<f64>], crease_cos: f64) -> Vec<Edge> {
+    let mut ids: BTreeMap<[u64; 3], u32> = BTreeMap::new();
+    let mut id = |p: &Vector3<f64>| {
+        let n = ids.len() as u32;
+        *ids.entry(key(p)).or_insert(n)
+    };
+    // edge (lower id, higher id) → its end points and faces, in the order faces come
+    type Sides = (Vector3<f64>, Vector3<f64>, Vec<u32>);
+    let mut by_key: BTreeMap<(u32, u32), Sides> = BTreeMap::new();
+    for (f, tri) in faces.iter().enumerate() {
+        for k in 0..3 {
+            let (p, q) = (tri[k], tri[(k + 1) % 3]);
+            let (ip, iq) = (id(&p), id(&q));
+            let (lo, hi, a, b) = if ip < iq {
+                (ip, iq, p, q)
+            } else {
+                (iq, ip, q, p)
+            };
+            by_key
+                .entry((lo, hi))
+                .or_insert_with(|| (a, b, Vec::new()))
+                .2
+                .push(f as u32);
+        }
+    }
+    by_key
+        .into_values()
+        .map(|(a, b, fs)| {
+            let f0 = fs[0];
+            let f1 = fs.get(1).copied().unwrap_or(u32::MAX);
+            let crease = f1 == u32::MAX
+                || normals[f0 as usize].dot(&normals[f1 as usize]) < crease_cos
+                || fs.len() > 2;
+            Edge {
+                a,
+                b,
+                faces: [f0, f1],
+                crease,
+            }
+        })
+        .collect()
+}
+
+#[derive(Clone, Copy)]
+enum Scalar {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    F32,
+    F64,
+}
+
+impl Scalar {
+    fn parse(name: &str) -> Option<Self> {
+        Some(match name {
+            "char" | "int8" => Scalar::I8,
+            "uchar" | "uint8" => Scalar::U8,
+            "short" | "int16" => Scalar::I16,
+            "ushort" | "uint16" => Scalar::U16,
+            "int" | "int32" => Scalar::I32,
+            "uint" | "uint32" => Scalar::U32,
+            "float" | "float32" => Scalar::F32,
+            "double" | "float64" => Scalar::F64,
+            _ => return None,
+        })
+    }
+
+    fn size(self) -> usize {
+        match self {
+            Scalar::I8 | Scalar::U8 => 1,
+            Scalar::I16 | Scalar::U16 => 2,
+            Scalar::I32 | Scalar::U32 | Scalar::F32 => 4,
+            Scalar::F64 => 8,
+        }
+    }
+
+    fn read(self, b: &[u8]) -> f64 {
+        match self {
+            Scalar::I8 => b[0] as i8 as f64,
+            Scalar::U8 => b[0] as f64,
+            Scalar::I16 => i16::from_le_bytes([b[0], b[1]]) as f64,
+            Scalar::U16 => u16::from_le_bytes([b[0], b[1]]) as f64,
+            Scalar::I32 => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            Scalar::U32 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            Scalar::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+            Scalar::F64 => f64::from_le_bytes(b[..8].try_into().expect("8 bytes")),
+        }
+    }
+}
+
+enum Property {
+    Scalar(String, Scalar),
+    List(String, Scalar, Scalar),
+}
+
+struct Element {
+    name: String,
+    count: usize,
+    props: Vec<Property>,
+}
+
+/// Values of one element, read from the binary body or an ASCII line.
+trait Values {
+    fn scalar(&mut self, t: Scalar) -> Result<f64, String>;
+}
+
+struct Binary<'a> {
+    body: &'a [u8],
+    pos: usize,
+}
+
+impl Values for Binary<'_> {
+    fn scalar(&mut self, t: Scalar) -> Result<f64, String> {
+        let b = self
+            .body
+            .get(self.pos..self.pos + t.size())
+            .ok_or_else(|| format!("the body ends at byte {} of {}", self.pos, self.body.len()))?;
+        self.pos += t.size();
+        Ok(t.read(b))
+    }
+}
+
+struct Ascii<'a> {
+    words: std::str::SplitAsciiWhitespace<'a>,
+}
+
+impl Values for Ascii<'_> {
+    fn scalar(&mut self, _: Scalar) -> Result<f64, String> {
+        let w = self.words.next().ok_or("the body ends early")?;
+        w.parse().map_err(|_| format!("`{w}` is not a number"))
+    }
+}
+
+type Mesh = (Vec<Vector3<f64>>, Vec<[u32; 3]>);
+
+fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
+    let end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .ok_or("no `end_header` line: not a PLY file")?;
+    let header = std::str::from_utf8(&bytes[..end]).map_err(|_| "the header is not text")?;
+    let body = &bytes[end + 11..];
+    let mut lines = header.lines();
+    if lines.next() != Some("ply") {
+        return Err("does not start with `ply`".into());
+    }
+    let mut binary = None;
+    let mut elements: Vec<Element> = Vec::new();
+    for line in lines {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        match w.as_slice() {
+            ["format", "binary_little_endian", _] => binary = Some(true),
+            ["format", "ascii", _] => binary = Some(false),
+            ["format", f, _] => {
+                return Err(format!(
+                    "format `{f}` is not read here (binary_little_endian or ascii)"
+                ));
+            }
+            ["element", name, n] => elements.push(Element {
+                name: name.to_string(),
+                count: n
+                    .parse()
+                    .map_err(|_| format!("element {name} count `{n}`"))?,
+                props: Vec::new(),
+            }),
+            ["property", "list", c, t, name] => {
+                let e = elements.last_mut().ok_or("a property before any element")?;
+                let (c, t) = (Scalar::parse(c), Scalar::parse(t));
+                let (Some(c), Some(t)) = (c, t) else {
+                    return Err(format!("list property `{line}`: unknown type"));
+                };
+                e.props.push(Property::List(name.to_string(), c, t));
+            }
+            ["property", t, name] => {
+                let e = elements.last_mut().ok_or("a property before any element")?;
+                let t =
+                    Scalar::parse(t).ok_or_else(|| format!("property `{line}`: unknown type"))?;
+                e.props.push(Property::Scalar(name.to_string(), t));
+            }
+            ["comment", ..] | ["obj_info", ..] | [] => {}
+            _ => return Err(format!("header line `{line}` is not PLY")),
+        }
+    }
+    let binary = binary.ok_or("no `format` line")?;
+    let mut vertices = Vec::new();
+    let mut faces = Vec::new();
+    let text = if binary {
+        ""
+    } else {
+        std::str::from_utf8(body).map_err(|_| "the ASCII body is not text")?
+    };
+    let mut bin = Binary { body, pos: 0 };
+    let mut asc = Ascii {
+        words: text.split_ascii_whitespace(),
+    };
+    let src: &mut dyn Values = if binary { &mut bin } else { &mut asc };
+    for e in &elements {
+        if e.name == "face" && e.count > MAX_FACES * 4 {
+            return Err(format!(
+                "{} faces, the node takes at most {MAX_FACES}",
+                e.count
+            ));
+        }
+        if e.name == "vertex" && e.count > MAX_FACES * 3 {
+            return Err(format!(
+                "{} vertices, too many for {MAX_FACES} faces",
+                e.count
+            ));
+        }
+        for i in 0..e.count {
+            let mut xyz = [f64::NAN; 3];
+            let mut polygon: Vec<u32> = Vec::new();
+            for p in &e.props {
+                match p {
+                    Property::Scalar(name, t) => {
+                        let v = src.scalar(*t)?;
+                        if let Some(k) = ["x", "y", "z"].iter().position(|n| n == name) {
+                            xyz[k] = v;
+                        }
+                    }
+                    Property::List(name, c, t) => {
+                        let n = src.scalar(*c)? as usize;
+                        if n > 64 {
+                            return Err(format!("{} {i}: a list of {n} entries", e.name));
+                        }
+                        for _ in 0..n {
+                            let v = src.scalar(*t)?;
+                            if name == "vertex_indices" || name == "vertex_index" {
+                                if !(v >= 0.0 && v <= u32::MAX as f64) {
+                                    return Err(format!("face {i}: vertex index {v}"));
+                                }
+                                polygon.push(v as u32);
+                            }
+                        }
+                    }
+                }
+            }
+            match e.name.as_str() {
+                "vertex" => vertices.push(Vector3::from(xyz)),
+                "face" => {
+                    for k in 1..polygon.len().saturating_sub(1) {
+                        faces.push([polygon[0], polygon[k], polygon[k + 1]]);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    if vertices.iter().any(|v| v.iter().any(|c| c.is_nan())) {
+        return Err("a vertex lacks x, y or z".into());
+    }
+    Ok((vertices, faces))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A unit cube as an ASCII PLY with quads, and the same as binary triangles.
+    fn cube_ascii() -> String {
+        let v = "0 0 0\n1 0 0\n1 1 0\n0 1 0\n0 0 1\n1 0 1\n1 1 1\n0 1 1\n";
+        let f = "4 0 3 2 1\n4 4 5 6 7\n4 0 1 5 4\n4 2 3 7 6\n4 1 2 6 5\n4 0 4 7 3\n";
+        format!(
+            "ply\nformat ascii 1.0\ncomment cube\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\nelement face 6\nproperty list uchar int vertex_indices\nend_header\n{v}{f}"
+        )
+    }
+
+    #[test]
+    fn a_cube_has_outward_faces_and_crease_edges_only() {
+        let dir = std::env::temp_dir().join(format!("nav_ply_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("cube.ply");
+        std::fs::write(&p, cube_ascii()).unwrap();
+        let m = TargetModel::load(&p, 20.0).unwrap();
+        assert_eq!(m.faces.len(), 12);
+        // outward: each normal points away from the centre
+        for (f, n) in m.faces.iter().zip(&m.normals) {
+            let c = (f[0] + f[1] + f[2]) / 3.0 - Vector3::new(0.5, 0.5, 0.5);
+            assert!(c.dot(n) > 0.0, "{f:?} {n}");
+        }
+        // 12 cube edges (creases) and 6 face diagonals (flat, not creases), each with 2 faces
+        assert_eq!(m.edges.len(), 18);
+        assert_eq!(m.edges.iter().filter(|e| e.crease).count(), 12);
+        assert!(m.edges.iter().all(|e| e.faces[1] != u32::MAX));
+        assert!((m.radius - 3f64.sqrt()).abs() < 1e-12);
+        let bad = dir.join("bad.ply");
+        std::fs::write(&bad, cube_ascii().replace("4 0 3 2 1", "4 0 3 2 99")).unwrap();
+        let e = TargetModel::load(&bad, 20.0).unwrap_err().to_string();
+        assert!(e.contains("bad.ply") && e.contains("99"), "{e}");
+        std::fs::write(&bad, b"solid stl\n").unwrap();
+        let e = TargetModel::load(&bad, 20.0).unwrap_err().to_string();
+        assert!(e.contains("not a PLY file"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_binary_writer_format_reads_back() {
+        // the layout sim-feeder's `target-model` writes: float xyz + normals, uchar/uint faces
+        let tri = [[0f32, 0., 0.], [1., 0., 0.], [0., 1., 0.]];
+        let mut b = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face 1\nproperty list uchar uint vertex_indices\nend_header\n".to_vec();
+        for v in tri {
+            for c in v.iter().chain(&[0f32, 0., 1.]) {
+                b.extend(c.to_le_bytes());
+            }
+        }
+        b.push(3);
+        for i in 0u32..3 {
+            b.extend(i.to_le_bytes());
+        }
+        let (v, f) = parse_ply(&b).unwrap();
+        assert_eq!((v.len(), &f[..], v[1]), (3, &[[0, 1, 2]][..], Vector3::x()));
+        let m = TargetModel::from_mesh(&v, &f, 20.0).unwrap();
+        assert_eq!(m.normals[0], Vector3::z());
+        // a border triangle: all three edges are borders, hence creases
+        assert!(m.edges.iter().all(|e| e.crease && e.faces[1] == u32::MAX));
+        assert!(
+            parse_ply(&b[..b.len() - 2])
+                .unwrap_err()
+                .contains("body ends")
+        );
+    }
+}

@@ -1,0 +1,212 @@
+//! A z-buffer of the target model at a pose, in a camera's pixel grid: for each pixel the
+//! nearest face and its depth. The refinement renders it at the depth map's resolution (which
+//! model face each depth pixel sees) and at the image's (which model edges are visible).
+//! Buffers are sized once; a render clears only the window it drew into last time.
+
+use nalgebra::Vector3;
+
+/// No face at this pixel.
+pub const NO_FACE: u32 = u32::MAX;
+
+/// Pinhole intrinsics of one pixel grid (DESIGN §4: pixel centres at integer coordinates).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pinhole {
+    /// Focal length x, px.
+    pub fx: f64,
+    /// Focal length y, px.
+    pub fy: f64,
+    /// Principal point x, px.
+    pub cx: f64,
+    /// Principal point y, px.
+    pub cy: f64,
+    /// Width, px.
+    pub width: usize,
+    /// Height, px.
+    pub height: usize,
+}
+
+impl Pinhole {
+    /// Pixel coordinates of a camera-frame point (z > 0).
+    pub fn project(&self, p: &Vector3<f64>) -> (f64, f64) {
+        (self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy)
+    }
+
+    /// The ray through pixel (u, v), z = 1.
+    pub fn ray(&self, u: f64, v: f64) -> Vector3<f64> {
+        Vector3::new((u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0)
+    }
+
+    /// The same field of view on a grid of `width` × `height` (the depth map's intrinsics from
+    /// the image's: both grids span the same field, DESIGN §4).
+    pub fn scaled_to(&self, width: usize, height: usize) -> Self {
+        let sx = (width.max(2) as f64 - 1.0) / (self.width.max(2) as f64 - 1.0);
+        let sy = (height.max(2) as f64 - 1.0) / (self.height.max(2) as f64 - 1.0);
+        Self {
+            fx: self.fx * sx,
+            fy: self.fy * sy,
+            cx: self.cx * sx,
+            cy: self.cy * sy,
+            width,
+            height,
+        }
+    }
+}
+
+/// Closest a face may come to the camera before it is left out, m.
+const NEAR_M: f64 = 0.02;
+
+/// The z-buffer.
+#[derive(Debug, Clone)]
+pub struct Raster {
+    /// Grid.
+    pub k: Pinhole,
+    depth: Vec<f32>,
+    face: Vec<u32>,
+    /// Window drawn into by the last render: x0..x1, y0..y1 (exclusive ends).
+    pub window: [usize; 4],
+}
+
+impl Raster {
+    /// A z-buffer for grid `k`, empty.
+    pub fn new(k: Pinhole) -> Self {
+        let n = k.width * k.height;
+        Self {
+            k,
+            depth: vec![f32::INFINITY; n],
+            face: vec![NO_FACE; n],
+            window: [0, 0, 0, 0],
+        }
+    }
+
+    /// Face at pixel (x, y), or [`NO_FACE`] (also outside the grid).
+    pub fn face_at(&self, x: i64, y: i64) -> u32 {
+        if x < 0 || y < 0 || x as usize >= self.k.width || y as usize >= self.k.height {
+            return NO_FACE;
+        }
+        self.face[y as usize * self.k.width + x as usize]
+    }
+
+    /// Depth of the nearest face at pixel (x, y), m (infinite where there is none).
+    pub fn depth_at(&self, x: usize, y: usize) -> f32 {
+        self.depth[y * self.k.width + x]
+    }
+
+    /// Renders the faces (camera frame) with intrinsics `k` (the grid's size stays).
+    pub fn render(&mut self, k: Pinhole, faces: &[[Vector3<f64>; 3]]) {
+        self.k = Pinhole {
+            width: self.k.width,
+            height: self.k.height,
+            ..k
+        };
+        let [x0, x1, y0, y1] = self.window;
+        for y in y0..y1 {
+            let row = y * self.k.width;
+            self.depth[row + x0..row + x1].fill(f32::INFINITY);
+            self.face[row + x0..row + x1].fill(NO_FACE);
+        }
+        let (w, h) = (self.k.width as f64, self.k.height as f64);
+        let mut win = [usize::MAX, 0, usize::MAX, 0];
+        for (id, tri) in faces.iter().enumerate() {
+            if tri.iter().any(|p| p.z < NEAR_M) {
+                continue;
+            }
+            let p = tri.map(|v| self.k.project(&v));
+            let (mut lx, mut hx, mut ly, mut hy) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+            for (u, v) in p {
+                (lx, hx, ly, hy) = (lx.min(u), hx.max(u), ly.min(v), hy.max(v));
+            }
+            let (bx0, bx1) = (lx.ceil().max(0.0), hx.floor().min(w - 1.0));
+            let (by0, by1) = (ly.ceil().max(0.0), hy.floor().min(h - 1.0));
+            if bx0 > bx1 || by0 > by1 {
+                continue;
+            }
+            let area = edge(p[0], p[1], p[2]);
+            if area.abs() < 1e-12 {
+                continue;
+            }
+            // depth at a pixel: where its ray meets the face's plane (exact, not interpolated)
+            let n = (tri[1] - tri[0]).cross(&(tri[2] - tri[0]));
+            let nd = n.dot(&tri[0]);
+            let (bx0, bx1, by0, by1) = (bx0 as usize, bx1 as usize, by0 as usize, by1 as usize);
+            win = [
+                win[0].min(bx0),
+                win[1].max(bx1 + 1),
+                win[2].min(by0),
+                win[3].max(by1 + 1),
+            ];
+            for y in by0..=by1 {
+                for x in bx0..=bx1 {
+                    let q = (x as f64, y as f64);
+                    let (w0, w1, w2) = (
+                        edge(p[1], p[2], q),
+                        edge(p[2], p[0], q),
+                        edge(p[0], p[1], q),
+                    );
+                    let inside = if area > 0.0 {
+                        w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0
+                    } else {
+                        w0 <= 0.0 && w1 <= 0.0 && w2 <= 0.0
+                    };
+                    if !inside {
+                        continue;
+                    }
+                    let z = nd / n.dot(&self.k.ray(q.0, q.1));
+                    let i = y * self.k.width + x;
+                    if z > 0.0 && (z as f32) < self.depth[i] {
+                        self.depth[i] = z as f32;
+                        self.face[i] = id as u32;
+                    }
+                }
+            }
+        }
+        self.window = if win[0] == usize::MAX {
+            [0, 0, 0, 0]
+        } else {
+            [win[0], win[1], win[2], win[3]]
+        };
+    }
+}
+
+/// Twice the signed area of (a, b, q): which side of a → b the point q is on.
+fn edge(a: (f64, f64), b: (f64, f64), q: (f64, f64)) -> f64 {
+    (b.0 - a.0) * (q.1 - a.1) - (b.1 - a.1) * (q.0 - a.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_nearest_face_wins_and_the_window_is_cleared() {
+        let k = Pinhole {
+            fx: 100.0,
+            fy: 100.0,
+            cx: 20.0,
+            cy: 20.0,
+            width: 41,
+            height: 41,
+        };
+        let square = |z: f64, s: f64| {
+            let v = |x: f64, y: f64| Vector3::new(x * s, y * s, z);
+            [
+                [v(-1., -1.), v(1., -1.), v(1., 1.)],
+                [v(-1., -1.), v(1., 1.), v(-1., 1.)],
+            ]
+        };
+        let mut r = Raster::new(k);
+        let far = square(2.0, 0.3);
+        let near = square(1.0, 0.05);
+        let faces = [far[0], far[1], near[0], near[1]];
+        r.render(k, &faces);
+        // the centre sees the near square (faces 2, 3), the far one around it
+        assert!(matches!(r.face_at(20, 20), 2 | 3));
+        assert!(matches!(r.face_at(20, 6), 0 | 1));
+        assert_eq!(r.face_at(0, 0), NO_FACE);
+        assert!((r.depth[20 * 41 + 20] - 1.0).abs() < 1e-6);
+        // far square spans ±15 px about the centre
+        assert_eq!(r.window, [5, 36, 5, 36]);
+        r.render(k, &faces[2..]);
+        assert_eq!(r.face_at(20, 6), NO_FACE, "the last window was cleared");
+        assert_eq!(r.window, [15, 26, 15, 26]);
+    }
+}

@@ -1,0 +1,399 @@
+//! The measurement terms of the refinement, each adding its linearised residuals to the 6×6
+//! normal equations at the current pose. Parameters: δ = (ω, v), R ← exp([ω]×)·R, t ← t + v,
+//! i.e. a small rotation about the target origin expressed in the camera frame, then a
+//! translation (the covariance's order, DESIGN §5).
+//!
+//! - Depth: projective association. The model is rendered at the depth map's resolution; each
+//!   valid depth pixel on a model face gives the point-to-plane residual r = n·(p − v₀) of its
+//!   back-projected point p against that face's plane, with σ = |n·ray| · k·z² (the depth error
+//!   is along the ray). Exact planes, not interpolated depths; holes and background simply give
+//!   no residual.
+//! - Image: moving edges (RAPiD-style search along the normal) rather than a distance transform
+//!   of detected edges: the search is done in the grey levels at the predicted edge, so it needs
+//!   no edge detector and its threshold, finds the sub-pixel position of the strongest step
+//!   along the model edge's normal, and ignores image edges of other directions (the Earth's
+//!   texture behind the target, the finish patterns on its faces) that a distance transform
+//!   would attract. Visible model edges are the silhouette (a front face beside a back face or
+//!   a border) and creases between two front faces; visibility is checked in the z-buffer.
+
+use nalgebra::{Matrix6, Vector3, Vector6};
+use nav_msgs::ImagePlane;
+
+use super::model::Edge;
+use super::raster::{NO_FACE, Pinhole, Raster};
+
+/// The frame as the refinement reads it.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameView<'a> {
+    /// The frame payload.
+    pub payload: &'a [u8],
+    /// RGB plane (u8 × 3).
+    pub rgb: &'a ImagePlane,
+    /// Depth plane (f32 LE metres, 0 = none).
+    pub depth: &'a ImagePlane,
+    /// RGB intrinsics (the frame header's).
+    pub k: Pinhole,
+}
+
+impl FrameView<'_> {
+    /// Depth at pixel (x, y), m (0 = none).
+    fn depth_at(&self, x: usize, y: usize) -> f32 {
+        let o = self.depth.offset as usize + y * self.depth.stride as usize + x * 4;
+        self.payload
+            .get(o..o + 4)
+            .map_or(0.0, |b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    fn grey_px(&self, x: usize, y: usize) -> f64 {
+        let o = self.rgb.offset as usize + y * self.rgb.stride as usize + x * 3;
+        match self.payload.get(o..o + 3) {
+            Some(p) => (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0,
+            None => 0.0,
+        }
+    }
+
+    /// Grey level (mean of R, G, B) at (x, y), bilinear; `None` outside the image.
+    fn grey(&self, x: f64, y: f64) -> Option<f64> {
+        let (w, h) = (self.rgb.width as f64, self.rgb.height as f64);
+        if !(x >= 0.0 && y >= 0.0 && x <= w - 1.0 && y <= h - 1.0) {
+            return None;
+        }
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = (
+            (x0 + 1).min(self.rgb.width as usize - 1),
+            (y0 + 1).min(self.rgb.height as usize - 1),
+        );
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let top = self.grey_px(x0, y0) * (1.0 - fx) + self.grey_px(x1, y0) * fx;
+        let bottom = self.grey_px(x0, y1) * (1.0 - fx) + self.grey_px(x1, y1) * fx;
+        Some(top * (1.0 - fy) + bottom * fy)
+    }
+}
+
+/// The robust weighting of normalised residuals.
+#[derive(Debug, Clone, Copy)]
+pub struct Robust {
+    /// Huber threshold, σ.
+    pub huber: f64,
+    /// Outlier threshold, σ (no weight beyond it).
+    pub outlier: f64,
+}
+
+impl Robust {
+    /// Weight of a residual of `z` σ (0 for an outlier).
+    fn weight(&self, z: f64) -> f64 {
+        let a = z.abs();
+        if a > self.outlier {
+            0.0
+        } else if a > self.huber {
+            self.huber / a
+        } else {
+            1.0
+        }
+    }
+}
+
+/// The normal equations H δ = −g and the robust cost.
+#[derive(Debug, Clone, Copy)]
+pub struct Normal {
+    /// JᵀWJ.
+    pub h: Matrix6<f64>,
+    /// JᵀWr.
+    pub g: Vector6<f64>,
+}
+
+impl Normal {
+    /// Empty.
+    pub fn zero() -> Self {
+        Self {
+            h: Matrix6::zeros(),
+            g: Vector6::zeros(),
+        }
+    }
+
+    /// Adds residual `r` with Jacobian `j` and weight `w` (1/σ² times the robust weight).
+    pub fn add(&mut self, j: &Vector6<f64>, r: f64, w: f64) {
+        self.h += j * j.transpose() * w;
+        self.g += j * (r * w);
+    }
+}
+
+/// What a term measured at one pose.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TermStats {
+    /// Residuals within the outlier threshold.
+    pub inliers: u32,
+    /// Sum of the inliers' squared normalised residuals.
+    pub sum_sq: f64,
+}
+
+impl TermStats {
+    /// RMS of the inliers' normalised residuals (0 with none).
+    pub fn rms(&self) -> f64 {
+        if self.inliers == 0 {
+            0.0
+        } else {
+            (self.sum_sq / self.inliers as f64).sqrt()
+        }
+    }
+
+    fn count(&mut self, z: f64, robust: &Robust) {
+        if z.abs() <= robust.outlier {
+            self.inliers += 1;
+            self.sum_sq += z * z;
+        }
+    }
+}
+
+fn jacobian(j_omega: Vector3<f64>, j_v: Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(j_omega.x, j_omega.y, j_omega.z, j_v.x, j_v.y, j_v.z)
+}
+
+/// The depth term at the pose whose model faces (camera frame) `raster` was rendered from;
+/// `translation_only` leaves rotation out of its Jacobian.
+#[allow(clippy::too_many_arguments)]
+pub fn depth_term(
+    frame: &FrameView<'_>,
+    raster: &Raster,
+    faces: &[[Vector3<f64>; 3]],
+    normals: &[Vector3<f64>],
+    t: &Vector3<f64>,
+    sigma_per_m2: f64,
+    robust: &Robust,
+    translation_only: bool,
+    normal: &mut Normal,
+) -> TermStats {
+    let mut stats = TermStats::default();
+    let [x0, x1, y0, y1] = raster.window;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let f = raster.face_at(x as i64, y as i64);
+            if f == NO_FACE {
+                continue;
+            }
+            let z = frame.depth_at(x, y) as f64;
+            if z <= 0.0 {
+                continue;
+            }
+            let ray = raster.k.ray(x as f64, y as f64);
+            let p = ray * z;
+            let (n, v0) = (normals[f as usize], faces[f as usize][0]);
+            // the noise from the model's depth here, not the measured one: a weight that grew
+            // with the measurement's own error would pull the fit towards the camera
+            let zm = raster.depth_at(x, y) as f64;
+            let sigma = (n.dot(&ray).abs().max(0.3) * sigma_per_m2 * zm * zm).max(1e-9);
+            let r = n.dot(&(p - v0));
+            let zr = r / sigma;
+            stats.count(zr, robust);
+            let w = robust.weight(zr) / (sigma * sigma);
+            if w > 0.0 {
+                // the Jacobian at the model's point on this ray, not the measured one: one that
+                // moved with the measurement's noise would correlate with the residual and bias
+                // the rotation (errors in variables)
+                let j_omega = if translation_only {
+                    Vector3::zeros()
+                } else {
+                    n.cross(&(ray * zm - t))
+                };
+                normal.add(&jacobian(j_omega, -n), r, w);
+            }
+        }
+    }
+    stats
+}
+
+/// Settings of the image term for one iteration.
+#[derive(Debug, Clone, Copy)]
+pub struct EdgeSearch {
+    /// Search range either side, px.
+    pub range_px: f64,
+    /// Spacing of samples along a model edge, px.
+    pub step_px: f64,
+    /// Smallest grey step, DN.
+    pub min_contrast: f64,
+    /// σ of an edge position, px.
+    pub sigma_px: f64,
+    /// Most samples per iteration.
+    pub max_samples: usize,
+}
+
+/// Whether the model edge is seen in the image at this pose: silhouette or visible crease.
+fn edge_shows(e: &Edge, front: &[bool]) -> bool {
+    let f0 = front[e.faces[0] as usize];
+    match e.faces[1] {
+        u32::MAX => f0,
+        f1 => {
+            let f1 = front[f1 as usize];
+            (f0 != f1) || (f0 && f1 && e.crease)
+        }
+    }
+}
+
+/// Half-length of the segment along the edge over which the grey profile is averaged, px: an
+/// edge runs along the model edge, the finish's texture does not, so averaging along it keeps
+/// the one and smooths the other.
+const ALONG_PX: f64 = 1.5;
+
+/// Grey level at offset `off` along the normal `n` from `u`, averaged over three points along
+/// the edge's tangent.
+fn profile(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), off: f64) -> Option<f64> {
+    let (x, y) = (u.0 + off * n.0, u.1 + off * n.1);
+    let (tx, ty) = (-n.1 * ALONG_PX, n.0 * ALONG_PX);
+    Some((frame.grey(x - tx, y - ty)? + frame.grey(x, y)? + frame.grey(x + tx, y + ty)?) / 3.0)
+}
+
+/// The sub-pixel offset along the normal of the grey step that best explains the model edge
+/// near `u`: local maxima of the step above the contrast threshold, scored by strength and by
+/// closeness (σ half the range), the best refined by a parabola. `None` when no step reaches
+/// the contrast or the search leaves the image.
+fn search(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), s: &EdgeSearch) -> Option<f64> {
+    let half = (s.range_px.ceil() as i64).min(31);
+    // grey levels at half-integer offsets −half−½ … half+½, steps between them at −half … half
+    let mut prev = profile(frame, u, n, -half as f64 - 0.5)?;
+    let mut steps = [0.0f64; 63];
+    let count = (2 * half + 1) as usize;
+    for (k, g) in steps.iter_mut().enumerate().take(count) {
+        let next = profile(frame, u, n, -half as f64 + k as f64 + 0.5)?;
+        *g = (next - prev).abs();
+        prev = next;
+    }
+    let spread = (0.5 * s.range_px).max(1.0);
+    let mut best: Option<(usize, f64)> = None;
+    for k in 0..count {
+        let g = steps[k];
+        let left = if k > 0 { steps[k - 1] } else { 0.0 };
+        let right = if k + 1 < count { steps[k + 1] } else { 0.0 };
+        if g < s.min_contrast || g < left || g < right {
+            continue;
+        }
+        let off = k as f64 - half as f64;
+        let score = g * (-0.5 * (off / spread).powi(2)).exp();
+        if best.is_none_or(|(_, b)| score > b) {
+            best = Some((k, score));
+        }
+    }
+    let (k, _) = best?;
+    let mut off = k as f64 - half as f64;
+    if k > 0 && k + 1 < count {
+        let (a, b, c) = (steps[k - 1], steps[k], steps[k + 1]);
+        let d = a - 2.0 * b + c;
+        if d.abs() > 1e-12 {
+            off += (0.5 * (a - c) / d).clamp(-0.5, 0.5);
+        }
+    }
+    Some(off)
+}
+
+/// Most samples taken along one model edge.
+const PER_EDGE: usize = 48;
+
+/// One image edge point found for a model edge sample.
+#[derive(Clone, Copy, Default)]
+struct Found {
+    p: Vector3<f64>,
+    off: f64,
+}
+
+/// The image term at the pose of the model edges' camera-frame end points `ends` (the same
+/// order as `edges`), with visibility from `raster` (rendered at the image's grid).
+///
+/// The points found along one model edge must agree: a true image edge gives offsets that vary
+/// smoothly along it, texture gives scattered ones. Points further than a pixel (or two median
+/// absolute deviations) from their edge's median offset are dropped, and an edge where fewer
+/// than half agree is dropped whole.
+#[allow(clippy::too_many_arguments)]
+pub fn image_term(
+    frame: &FrameView<'_>,
+    raster: &Raster,
+    edges: &[Edge],
+    ends: &[[Vector3<f64>; 2]],
+    front: &[bool],
+    t: &Vector3<f64>,
+    search_cfg: &EdgeSearch,
+    robust: &Robust,
+    normal: &mut Normal,
+) -> TermStats {
+    let k = &frame.k;
+    let mut stats = TermStats::default();
+    let mut samples = 0usize;
+    let mut found = [Found::default(); PER_EDGE];
+    let mut offs = [0.0f64; PER_EDGE];
+    for (e, [a, b]) in edges.iter().zip(ends) {
+        if a.z < 0.05 || b.z < 0.05 || !edge_shows(e, front) {
+            continue;
+        }
+        let (pa, pb) = (k.project(a), k.project(b));
+        let (dx, dy) = (pb.0 - pa.0, pb.1 - pa.1);
+        let len = (dx * dx + dy * dy).sqrt();
+        if len < 2.0 * search_cfg.step_px {
+            continue;
+        }
+        let n = (-dy / len, dx / len);
+        let count = ((len / search_cfg.step_px).floor() as usize).min(PER_EDGE);
+        let mut m = 0;
+        for i in 0..count {
+            if samples >= search_cfg.max_samples {
+                break;
+            }
+            let s = (i as f64 + 0.5) / count as f64;
+            let p = a + (b - a) * s;
+            let u = k.project(&p);
+            // visible: one of the edge's faces is drawn next to it
+            let (ix, iy) = (u.0.round() as i64, u.1.round() as i64);
+            let seen = (-1..=1).any(|dy| {
+                (-1..=1).any(|dx| {
+                    let f = raster.face_at(ix + dx, iy + dy);
+                    f != NO_FACE && (f == e.faces[0] || f == e.faces[1])
+                })
+            });
+            if !seen {
+                continue;
+            }
+            samples += 1;
+            if let Some(off) = search(frame, u, n, search_cfg) {
+                found[m] = Found { p, off };
+                offs[m] = off;
+                m += 1;
+            }
+        }
+        if m < 3 {
+            continue;
+        }
+        let med = median(&mut offs[..m]);
+        for (o, f) in offs[..m].iter_mut().zip(&found[..m]) {
+            *o = (f.off - med).abs();
+        }
+        let mad = median(&mut offs[..m]);
+        let tol = (2.0 * mad).max(1.0);
+        let agree = found[..m]
+            .iter()
+            .filter(|f| (f.off - med).abs() <= tol)
+            .count();
+        if 2 * agree < m {
+            continue;
+        }
+        for f in found[..m].iter().filter(|f| (f.off - med).abs() <= tol) {
+            let (p, r) = (f.p, -f.off);
+            let zr = r / search_cfg.sigma_px;
+            stats.count(zr, robust);
+            let w = robust.weight(zr) / (search_cfg.sigma_px * search_cfg.sigma_px);
+            if w <= 0.0 {
+                continue;
+            }
+            // d(n·π(P))/dP, then P moves by ω × (P − t) + v
+            let w3 = Vector3::new(
+                n.0 * k.fx / p.z,
+                n.1 * k.fy / p.z,
+                -(n.0 * k.fx * p.x + n.1 * k.fy * p.y) / (p.z * p.z),
+            );
+            normal.add(&jacobian((p - t).cross(&w3), w3), r, w);
+        }
+    }
+    stats
+}
+
+/// Median of `v` (reordered in place; the upper one of an even count).
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_unstable_by(f64::total_cmp);
+    v[v.len() / 2]
+}
