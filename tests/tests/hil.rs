@@ -28,12 +28,14 @@ fn metrics(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
 
-/// The committed flight model reaches 2.55° and e_t 0.0100 on this short held-out run (seed 41,
-/// 40 frames; the run is deterministic). The bounds leave room for float differences between
-/// CPUs, not for a regression of the chain: an untrained model scores above 15°, the flight
-/// model before the turned-camera training 4.56° / 0.0174.
-const E_Q_MEAN_DEG_MAX: f64 = 4.5;
-const E_T_MEAN_MAX: f64 = 0.025;
+/// With refinement the committed flight model reaches 1.97° and e_t 0.0063 on this short held-out
+/// run (seed 41, 40 frames, the far start of the approach: 27.5 % of the poses refined; the run
+/// is deterministic); the network alone 2.55° / 0.0100. The bounds leave room for float
+/// differences between CPUs, not for a regression of the chain: losing the refinement fails the
+/// e_t bound, an untrained model scores above 15°.
+const E_Q_MEAN_DEG_MAX: f64 = 2.6;
+const E_T_MEAN_MAX: f64 = 0.009;
+const REFINED_FRACTION_MIN: f64 = 0.15;
 
 #[test]
 fn a_short_hil_run_writes_its_evidence_and_meets_the_scenarios_accuracy() {
@@ -119,6 +121,10 @@ fn a_short_hil_run_writes_its_evidence_and_meets_the_scenarios_accuracy() {
         "{m}"
     );
     assert!(m["e_t_mean"].as_f64().unwrap() < E_T_MEAN_MAX, "{m}");
+    assert!(
+        m["refined_fraction"].as_f64().unwrap() >= REFINED_FRACTION_MIN,
+        "{m}"
+    );
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("<svg") && html.contains("PASS"));
     assert!(
