@@ -18,7 +18,6 @@ use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
 use nav_msgs::*;
 use nav_pipeline::manifest::Manifest;
 use nav_pipeline::refine::model::TargetModel;
-use nav_pipeline::refine::raster::Pinhole;
 use nav_pipeline::refine::terms::FrameView;
 use nav_pipeline::refine::{Grids, Refiner};
 use nav_pipeline::{Pipeline, PipelineConfig, so3};
@@ -44,19 +43,7 @@ fn frames(path: &Path) -> anyhow::Result<Vec<Frame>> {
 }
 
 fn view<'a>(h: &'a FrameHeader, b: &'a [u8]) -> FrameView<'a> {
-    FrameView {
-        payload: b,
-        rgb: &h.rgb,
-        depth: &h.depth,
-        k: Pinhole {
-            fx: h.fx as f64,
-            fy: h.fy as f64,
-            cx: h.cx as f64,
-            cy: h.cy as f64,
-            width: h.rgb.width as usize,
-            height: h.rgb.height as usize,
-        },
-    }
+    FrameView::new(h, b)
 }
 
 /// Errors of (r, t) against the truth: e_q in degrees, e_t normalised.

@@ -22,7 +22,6 @@ use crate::mode::{Mode, PoseFlags};
 use crate::preprocess::{self, ContentLimits, RgbCoeffs};
 use crate::recurrent::LstmState;
 use crate::refine::model::{ModelFileError, TargetModel};
-use crate::refine::raster::Pinhole;
 use crate::refine::terms::FrameView;
 use crate::refine::{Grids, Refiner};
 use crate::so3;
@@ -428,19 +427,7 @@ impl Pipeline {
         pose.orth_residual = first.orth;
         pose.det_r = first.det;
         let gate_reject = first.verdict.err();
-        let frame = FrameView {
-            payload,
-            rgb: &header.rgb,
-            depth: &header.depth,
-            k: Pinhole {
-                fx: header.fx as f64,
-                fy: header.fy as f64,
-                cx: header.cx as f64,
-                cy: header.cy as f64,
-                width: header.rgb.width as usize,
-                height: header.rgb.height as usize,
-            },
-        };
+        let frame = FrameView::new(header, payload);
         let outcome = self.decide(&frame, t_ns, first, &mut pose)?;
         let reason = pose.reject_reason;
         fill(&mut pose, &outcome, PoseFlags::NONE, reason);

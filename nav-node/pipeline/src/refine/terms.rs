@@ -35,7 +35,24 @@ pub struct FrameView<'a> {
     pub k: Pinhole,
 }
 
-impl FrameView<'_> {
+impl<'a> FrameView<'a> {
+    /// The frame of `header` with its payload, intrinsics from the header.
+    pub fn new(header: &'a nav_msgs::FrameHeader, payload: &'a [u8]) -> Self {
+        Self {
+            payload,
+            rgb: &header.rgb,
+            depth: &header.depth,
+            k: Pinhole {
+                fx: header.fx as f64,
+                fy: header.fy as f64,
+                cx: header.cx as f64,
+                cy: header.cy as f64,
+                width: header.rgb.width as usize,
+                height: header.rgb.height as usize,
+            },
+        }
+    }
+
     /// Depth at pixel (x, y), m (0 = none).
     fn depth_at(&self, x: usize, y: usize) -> f32 {
         let o = self.depth.offset as usize + y * self.depth.stride as usize + x * 4;
