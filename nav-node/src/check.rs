@@ -71,7 +71,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
         println!(
             "refine     on: {}{}; {} iterations at most; depth σ {} m·z², edges σ {} px searched ±{} px every {} px; \
              fit gate ≥ {} depth / ≥ {} edge inliers, RMS ≤ {}σ, correction ≤ {}° / {} m; network prior σ {:?}° {:?} m; \
-             covariance × {}",
+             covariance × {} + floor {}° / {} m",
             if r.depth_term { "depth" } else { "" },
             if r.image_term {
                 if r.depth_term {
@@ -94,7 +94,9 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
             r.max_correction_m,
             r.prior_sigma_rot_deg,
             r.prior_sigma_t_m,
-            r.covariance_scale
+            r.covariance_scale,
+            r.covariance_floor_rot_deg,
+            r.covariance_floor_t_m
         );
     } else {
         println!("refine     off: the network's poses are published, with its measured covariance");

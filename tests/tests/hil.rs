@@ -28,8 +28,8 @@ fn metrics(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
 
-/// With refinement the committed flight model reaches 1.97° and e_t 0.0063 on this short held-out
-/// run (seed 41, 40 frames, the far start of the approach: 27.5 % of the poses refined; the run
+/// With refinement the committed flight model reaches 1.98° and e_t 0.0057 on this short held-out
+/// run (seed 41, 40 frames, the far start of the approach: 30 % of the poses refined; the run
 /// is deterministic); the network alone 2.55° / 0.0100. The bounds leave room for float
 /// differences between CPUs, not for a regression of the chain: losing the refinement fails the
 /// e_t bound, an untrained model scores above 15°.

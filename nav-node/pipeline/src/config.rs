@@ -157,6 +157,12 @@ pub struct RefineConfig {
     pub max_correction_m: f64,
     /// Factor on the refinement's covariance (calibrated so that its NEES is near 6).
     pub covariance_scale: f64,
+    /// Least rotation uncertainty a refined pose claims, per axis (1σ), deg: what the model and
+    /// the sensor model leave unmodelled, which more pixels do not average away (close in, the
+    /// information matrix alone would claim hundredths of a degree).
+    pub covariance_floor_rot_deg: f64,
+    /// Least translation uncertainty a refined pose claims, per axis (1σ), m.
+    pub covariance_floor_t_m: f64,
 }
 
 impl RefineConfig {
@@ -190,6 +196,21 @@ impl RefineConfig {
             ("refine.covariance_scale", self.covariance_scale),
         ] {
             positive(key, v)?;
+        }
+        for (key, v) in [
+            (
+                "refine.covariance_floor_rot_deg",
+                self.covariance_floor_rot_deg,
+            ),
+            ("refine.covariance_floor_t_m", self.covariance_floor_t_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ValueError {
+                    key,
+                    value: v.to_string(),
+                    rule: "must be a number ≥ 0",
+                });
+            }
         }
         for (key, v) in [
             ("refine.prior_sigma_rot_deg", self.prior_sigma_rot_deg),
@@ -230,7 +251,9 @@ impl Default for RefineConfig {
             max_rms_sigmas: 2.5,
             max_correction_deg: 12.0,
             max_correction_m: 0.12,
-            covariance_scale: 3.5,
+            covariance_scale: 2.5,
+            covariance_floor_rot_deg: 0.25,
+            covariance_floor_t_m: 0.0005,
         }
     }
 }

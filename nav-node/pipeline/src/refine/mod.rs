@@ -240,6 +240,9 @@ impl Refiner {
             return out;
         }
         let (mut r, mut t) = (r0, t0);
+        if self.cfg.depth_term {
+            t += self.centroid_shift(frame, &r, &t);
+        }
         let mut converged = false;
         let mut last = (Normal::zero(), TermStats::default(), TermStats::default());
         for it in 0..self.cfg.max_iterations {
@@ -287,7 +290,14 @@ impl Refiner {
                 out.status = NAV_REFINE_DEGENERATE;
                 return out;
             };
-            let cov: Matrix6<f64> = cov * self.cfg.covariance_scale;
+            let mut cov: Matrix6<f64> = cov * self.cfg.covariance_scale;
+            let (fr, ft) = (
+                self.cfg.covariance_floor_rot_deg.to_radians(),
+                self.cfg.covariance_floor_t_m,
+            );
+            for i in 0..6 {
+                cov[(i, i)] += if i < 3 { fr * fr } else { ft * ft };
+            }
             for (i, row) in out.covariance.iter_mut().enumerate() {
                 for (j, c) in row.iter_mut().enumerate() {
                     // symmetric by construction; average away rounding
@@ -296,6 +306,52 @@ impl Refiner {
             }
         }
         out
+    }
+
+    /// A first translation step from the depth map alone: the shift that brings the centroid of
+    /// the model's visible surface (rendered at the estimate) onto the centroid of the measured
+    /// points around it. It needs no association, so it works from errors of many centimetres,
+    /// where a projective association or an edge search of a few pixels would not.
+    fn centroid_shift(
+        &mut self,
+        frame: &FrameView<'_>,
+        r: &Rotation3<f64>,
+        t: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        self.place(r, t);
+        let kd = frame
+            .k
+            .scaled_to(frame.depth.width as usize, frame.depth.height as usize);
+        self.depth_raster.render(kd, &self.faces_cam);
+        let [x0, x1, y0, y1] = self.depth_raster.window;
+        if x1 <= x0 || y1 <= y0 {
+            return Vector3::zeros();
+        }
+        // the measured points are searched in the window grown by its own size on each side
+        let (gx, gy) = (x1 - x0, y1 - y0);
+        let (sx0, sx1) = (x0.saturating_sub(gx), (x1 + gx).min(kd.width));
+        let (sy0, sy1) = (y0.saturating_sub(gy), (y1 + gy).min(kd.height));
+        let (mut model, mut nm) = (Vector3::zeros(), 0usize);
+        let (mut data, mut nd) = (Vector3::zeros(), 0usize);
+        for y in sy0..sy1 {
+            for x in sx0..sx1 {
+                let ray = kd.ray(x as f64, y as f64);
+                let zm = self.depth_raster.depth_at(x, y) as f64;
+                if zm.is_finite() {
+                    model += ray * zm;
+                    nm += 1;
+                }
+                let z = terms::depth_value(frame, x, y);
+                if z > 0.0 {
+                    data += ray * z;
+                    nd += 1;
+                }
+            }
+        }
+        if nm < 30 || nd < 30 {
+            return Vector3::zeros();
+        }
+        data / nd as f64 - model / nm as f64
     }
 
     /// Whether the measurements alone (the information `h` less the prior's) know every

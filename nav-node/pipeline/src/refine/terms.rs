@@ -87,6 +87,11 @@ impl<'a> FrameView<'a> {
     }
 }
 
+/// Depth of `frame` at pixel (x, y), m (0 = none).
+pub fn depth_value(frame: &FrameView<'_>, x: usize, y: usize) -> f64 {
+    frame.depth_at(x, y) as f64
+}
+
 /// The robust weighting of normalised residuals.
 #[derive(Debug, Clone, Copy)]
 pub struct Robust {
