@@ -23,7 +23,7 @@ use crate::preprocess::{self, ContentLimits, RgbCoeffs};
 use crate::recurrent::LstmState;
 use crate::refine::model::{ModelFileError, TargetModel};
 use crate::refine::terms::FrameView;
-use crate::refine::{Grids, Refiner};
+use crate::refine::{Grids, Refiner, network_covariance};
 use crate::so3;
 use crate::tracker::{Outcome, Sequence, Tracker};
 
@@ -441,20 +441,6 @@ impl Pipeline {
             gate_reject,
         })
     }
-}
-
-/// The covariance of the network's estimate: diagonal, from its measured errors per axis.
-fn network_covariance(c: &crate::config::RefineConfig) -> [[f64; 6]; 6] {
-    let sigma = c
-        .prior_sigma_rot_deg
-        .map(f64::to_radians)
-        .into_iter()
-        .chain(c.prior_sigma_t_m);
-    let mut cov = [[0.0; 6]; 6];
-    for (i, s) in sigma.enumerate() {
-        cov[i][i] = s * s;
-    }
-    cov
 }
 
 /// The tracker's outcome into the pose message: the typed mode and flags become wire values.

@@ -58,6 +58,21 @@ pub struct Refined {
     pub edge_inliers: u32,
 }
 
+/// The covariance of the network's estimate, the refinement's prior: diagonal, from its
+/// measured error per camera axis (`prior_sigma_rot_deg`, `prior_sigma_t_m`).
+pub fn network_covariance(c: &RefineConfig) -> [[f64; 6]; 6] {
+    let sigma = c
+        .prior_sigma_rot_deg
+        .map(f64::to_radians)
+        .into_iter()
+        .chain(c.prior_sigma_t_m);
+    let mut cov = [[0.0; 6]; 6];
+    for (i, s) in sigma.enumerate() {
+        cov[i][i] = s * s;
+    }
+    cov
+}
+
 /// The refinement, built once at start-up.
 #[derive(Debug)]
 pub struct Refiner {
@@ -93,13 +108,8 @@ impl Refiner {
             height,
         };
         let n = model.faces.len();
-        let prior_info = Vector6::from_iterator(
-            cfg.prior_sigma_rot_deg
-                .iter()
-                .map(|d| d.to_radians())
-                .chain(cfg.prior_sigma_t_m)
-                .map(|s| 1.0 / (s * s)),
-        );
+        let cov = network_covariance(&cfg);
+        let prior_info = Vector6::from_fn(|i, _| 1.0 / cov[i][i]);
         Self {
             faces_cam: vec![[Vector3::zeros(); 3]; n],
             normals_cam: vec![Vector3::zeros(); n],
@@ -111,20 +121,6 @@ impl Refiner {
             model,
             prior_info,
         }
-    }
-
-    /// The model.
-    pub fn model(&self) -> &TargetModel {
-        &self.model
-    }
-
-    /// Covariance of the network's estimate (the prior): diagonal, from its measured errors.
-    pub fn prior_covariance(&self) -> [[f64; 6]; 6] {
-        let mut c = [[0.0; 6]; 6];
-        for (i, row) in c.iter_mut().enumerate() {
-            row[i] = 1.0 / self.prior_info[i];
-        }
-        c
     }
 
     /// Places the model at (r, t): faces, normals and edge ends in the camera frame.
@@ -230,7 +226,7 @@ impl Refiner {
             status: NAV_REFINE_DEGENERATE,
             r: r0,
             t: t0,
-            covariance: self.prior_covariance(),
+            covariance: network_covariance(&self.cfg),
             iterations: 0,
             depth_inliers: 0,
             edge_inliers: 0,
@@ -341,7 +337,7 @@ impl Refiner {
                     model += ray * zm;
                     nm += 1;
                 }
-                let z = terms::depth_value(frame, x, y);
+                let z = frame.depth_at(x, y) as f64;
                 if z > 0.0 {
                     data += ray * z;
                     nd += 1;

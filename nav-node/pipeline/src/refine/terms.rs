@@ -54,7 +54,7 @@ impl<'a> FrameView<'a> {
     }
 
     /// Depth at pixel (x, y), m (0 = none).
-    fn depth_at(&self, x: usize, y: usize) -> f32 {
+    pub fn depth_at(&self, x: usize, y: usize) -> f32 {
         let o = self.depth.offset as usize + y * self.depth.stride as usize + x * 4;
         self.payload
             .get(o..o + 4)
@@ -85,11 +85,6 @@ impl<'a> FrameView<'a> {
         let bottom = self.grey_px(x0, y1) * (1.0 - fx) + self.grey_px(x1, y1) * fx;
         Some(top * (1.0 - fy) + bottom * fy)
     }
-}
-
-/// Depth of `frame` at pixel (x, y), m (0 = none).
-pub fn depth_value(frame: &FrameView<'_>, x: usize, y: usize) -> f64 {
-    frame.depth_at(x, y) as f64
 }
 
 /// The robust weighting of normalised residuals.
