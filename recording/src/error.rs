@@ -6,13 +6,18 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
     /// File system error.
-    #[error("recording {path}: {source}")]
+    // The cause is in the message, not chained as a source: an io::Error has no cause of its
+    // own, and a chained one would print twice under `{:#}`.
+    #[error("recording {path}: {cause}")]
     Io {
         /// File.
         path: PathBuf,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
+    /// The path is not a regular file (a directory, a device).
+    #[error("recording {0}: is a directory or not a regular file")]
+    NotAFile(PathBuf),
     /// The output exists and overwriting was not asked for.
     #[error("recording {0} already exists (remove it or pass --force)")]
     Exists(PathBuf),
@@ -24,6 +29,15 @@ pub enum RecordingError {
         /// The library's error (mcap's reading, the Foxglove SDK's writing).
         #[source]
         source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// The MCAP library's linear reader found the bytes inconsistent (a CRC that does not match,
+    /// a record that runs past the file, bytes after the end).
+    #[error("recording {path}: corrupt: {cause}")]
+    Corrupt {
+        /// File.
+        path: PathBuf,
+        /// What the library found.
+        cause: mcap::McapError,
     },
     /// MCAP-level failure found by this crate's own scan (bad magic, truncated record).
     #[error("recording {path}: not a readable MCAP file: {message}")]

@@ -31,6 +31,7 @@ pub mod proto;
 mod reader;
 pub mod scan;
 pub mod source;
+mod verify;
 #[cfg(feature = "writer")]
 mod writer;
 
@@ -38,6 +39,7 @@ pub use error::RecordingError;
 pub use layout::*;
 pub use proto::RawImageView;
 pub use reader::{FrameIter, RecordedFrame, Recording};
+pub use verify::{Integrity, verify_bytes};
 #[cfg(feature = "writer")]
 pub use writer::RecordingWriter;
 

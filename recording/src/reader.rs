@@ -59,15 +59,18 @@ impl Recording {
     /// Opens and checks a recording: MCAP magic, summary, the channels above, the calibration.
     #[allow(unsafe_code)] // the memory map
     pub fn open(path: &Path) -> Result<Self, RecordingError> {
-        let io = |source| RecordingError::Io {
+        let io = |cause| RecordingError::Io {
             path: path.to_owned(),
-            source,
+            cause,
         };
         let mcap = |e: mcap::McapError| RecordingError::McapLibrary {
             path: path.to_owned(),
             source: e.into(),
         };
         let file = File::open(path).map_err(io)?;
+        if !file.metadata().map_err(io)?.is_file() {
+            return Err(RecordingError::NotAFile(path.to_owned()));
+        }
         // SAFETY: the file is opened read-only; recordings are not modified while replayed
         // (a writer works on a `.partial` file and renames it when done).
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(io)?;
@@ -75,6 +78,15 @@ impl Recording {
             return Err(RecordingError::Mcap {
                 path: path.to_owned(),
                 message: "does not start with the MCAP magic".into(),
+            });
+        }
+        if map.len() < 16 || &map[map.len() - 8..] != mcap::MAGIC {
+            return Err(RecordingError::Mcap {
+                path: path.to_owned(),
+                message: format!(
+                    "does not end with the MCAP magic: truncated at {} bytes, or the writer did not finish",
+                    map.len()
+                ),
             });
         }
         let summary = mcap::Summary::read(&map)
@@ -162,6 +174,12 @@ impl Recording {
         self.frames
     }
 
+    /// Checks every CRC and the framing of the whole file with the MCAP library's reader
+    /// ([`crate::verify_bytes`]); [`Self::frames`] checks chunk CRCs only.
+    pub fn verify_integrity(&self) -> Result<crate::Integrity, RecordingError> {
+        crate::verify_bytes(&self.path, &self.map)
+    }
+
     /// Frames in time order.
     pub fn frames(&self) -> Result<FrameIter<'_>, RecordingError> {
         Ok(FrameIter {
@@ -198,7 +216,10 @@ fn read_camera(
     };
     let mut found: [Option<Intrinsics>; 2] = [None, None];
     for msg in MessageScan::new(map) {
-        let msg = msg.map_err(cal_err)?;
+        let msg = msg.map_err(|message| RecordingError::Mcap {
+            path: path.to_owned(),
+            message,
+        })?;
         let slot = match msg.channel_id {
             c if c == rgb_cal => 0,
             c if c == depth_cal => 1,
@@ -408,10 +429,13 @@ fn decode_truth(data: &[u8]) -> Result<Pose, String> {
         position: t,
         orientation_wxyz: q,
     } = PoseFields::parse(data)?;
+    if !t.iter().all(|v| v.is_finite()) {
+        return Err(format!("pose position {t:?} is not finite"));
+    }
     let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if !(norm - 1.0).abs().lt(&1e-3) || !t.iter().all(|v| v.is_finite()) {
+    if !(norm - 1.0).abs().lt(&1e-3) {
         return Err(format!(
-            "pose is not finite or its quaternion has norm {norm}"
+            "pose orientation (w, x, y, z) {q:?} is not a unit quaternion (norm {norm})"
         ));
     }
     Ok(Pose::from_wxyz(q, t))

@@ -63,9 +63,9 @@ impl RecordingWriter {
         if path.exists() && !overwrite {
             return Err(RecordingError::Exists(path.to_owned()));
         }
-        let io = |source| RecordingError::Io {
+        let io = |cause| RecordingError::Io {
             path: path.to_owned(),
-            source,
+            cause,
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(io)?;
@@ -213,9 +213,9 @@ impl RecordingWriter {
             .write_metadata(METADATA_NAME, self.info.to_map(self.frames))
             .map_err(|e| mcap_err(&self.path, e))?;
         let writer = handle.close().map_err(|e| mcap_err(&self.path, e))?;
-        let io = |source| RecordingError::Io {
+        let io = |cause| RecordingError::Io {
             path: self.path.clone(),
-            source,
+            cause,
         };
         let file = writer.into_inner().map_err(|e| io(e.into_error()))?;
         file.sync_all().map_err(io)?;

@@ -183,3 +183,74 @@ fn truncated_foreign_and_non_mcap_files_are_refused_by_name() {
     let e = Recording::open(&missing).unwrap_err().to_string();
     assert!(e.contains("missing.mcap"), "{e}");
 }
+
+/// Offsets of the chunk records (opcode 0x06), walking the records from the magic.
+fn chunks(bytes: &[u8]) -> Vec<usize> {
+    let (mut pos, mut found) = (8, vec![]);
+    while bytes[pos] != 0x0F {
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        if bytes[pos] == 0x06 {
+            found.push(pos);
+        }
+        pos += 9 + len;
+    }
+    found
+}
+
+#[test]
+fn a_flipped_byte_or_a_forged_chunk_length_is_found_by_replay_and_by_verify() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = run(ScenarioKind::Approach, 12);
+    let good = render(&r, &dir.path().join("good.mcap"), 1);
+    let bytes = std::fs::read(&good).unwrap();
+    let integrity = Recording::open(&good).unwrap().verify_integrity().unwrap();
+    assert!(integrity.data_crc_checked && integrity.summary_crc_checked);
+    assert!(integrity.messages >= 12 * 3, "{integrity:?}");
+
+    // one image byte flipped (inside the last chunk's records, past the calibration at the
+    // start): the frame decodes, so only the CRC can tell
+    let all = chunks(&bytes);
+    assert!(all.len() >= 2, "{all:?}");
+    let chunk = *all.last().unwrap();
+    let len = u64::from_le_bytes(bytes[chunk + 1..chunk + 9].try_into().unwrap()) as usize;
+    let mut flipped = bytes.clone();
+    flipped[chunk + 9 + len - 1000] ^= 0x01;
+    let path = dir.path().join("flipped.mcap");
+    std::fs::write(&path, &flipped).unwrap();
+    let rec = Recording::open(&path).unwrap();
+    let e = rec.frames().unwrap().find_map(|f| f.err()).unwrap().to_string();
+    assert!(
+        e.contains("flipped.mcap") && e.contains("CRC mismatch") && e.contains(&chunk.to_string()),
+        "{e}"
+    );
+    let e = rec.verify_integrity().unwrap_err().to_string();
+    assert!(e.contains("flipped.mcap") && e.contains("corrupt"), "{e}");
+
+    // in the first chunk, the file is refused when opened
+    let first = all[0];
+    let mut flipped = bytes.clone();
+    flipped[first + 200] ^= 0x01;
+    std::fs::write(&path, &flipped).unwrap();
+    let e = Recording::open(&path).unwrap_err().to_string();
+    assert!(e.contains("CRC mismatch"), "{e}");
+
+    // the chunk record's length forged to 2^63 - 1
+    let chunk = all[1];
+    let mut forged = bytes.clone();
+    forged[chunk + 1..chunk + 9].copy_from_slice(&(i64::MAX as u64).to_le_bytes());
+    let path = dir.path().join("forged.mcap");
+    std::fs::write(&path, &forged).unwrap();
+    let rec = Recording::open(&path).unwrap();
+    let e = rec.frames().unwrap().find_map(|f| f.err()).unwrap().to_string();
+    assert!(e.contains("forged.mcap") && e.contains("past the end of the file"), "{e}");
+    assert!(rec.verify_integrity().is_err());
+
+    // a directory, and a truncated file, say what they are
+    let e = Recording::open(dir.path()).unwrap_err().to_string();
+    assert!(e.contains("is a directory"), "{e}");
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() - 100]).unwrap();
+    let e = Recording::open(&cut).unwrap_err().to_string();
+    let at = (bytes.len() - 100).to_string();
+    assert!(e.contains("truncated at") && e.contains(&at), "{e}");
+}

@@ -11,7 +11,8 @@ use sim_feeder::recording::Recording;
 pub(super) struct InfoArgs {
     /// Recording.
     recording: PathBuf,
-    /// Also read every frame (checks the whole file, prints first and last times).
+    /// Also check the whole file: every CRC it carries (chunks, data section, summary), the
+    /// record framing, and every frame (prints first and last times).
     #[arg(long)]
     verify: bool,
 }
@@ -48,8 +49,17 @@ pub(super) fn run(a: InfoArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Reads every frame; an error when the count differs from the summary's.
+/// Checks the CRCs and framing, then reads every frame; an error when the count differs from
+/// the summary's.
 fn verify(rec: &Recording) -> anyhow::Result<()> {
+    let integrity = rec.verify_integrity()?;
+    let said = |checked: bool| if checked { "matches" } else { "not stored" };
+    println!(
+        "integrity  {} messages; chunk CRCs match; data-section CRC {}; summary CRC {}",
+        integrity.messages,
+        said(integrity.data_crc_checked),
+        said(integrity.summary_crc_checked)
+    );
     let (mut n, mut first, mut last, mut truth) = (0u64, None, 0u64, 0u64);
     for f in rec.frames()? {
         let f = f?;
