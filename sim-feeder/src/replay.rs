@@ -59,9 +59,15 @@ pub struct ReplayOptions {
     pub wait_for_subscriber: Duration,
     /// Stop after this many frames.
     pub max_frames: Option<u64>,
+    /// Realtime: the longest a frame may be due after the one before; a longer gap ends the
+    /// replay with an error (a recording whose times jump would otherwise wait for ever).
+    pub max_gap: Duration,
     /// No progress output.
     pub quiet: bool,
 }
+
+/// Default [`ReplayOptions::max_gap`]: 100 frame periods at 10 Hz.
+pub const DEFAULT_MAX_GAP: Duration = Duration::from_secs(10);
 
 impl Default for ReplayOptions {
     fn default() -> Self {
@@ -71,6 +77,7 @@ impl Default for ReplayOptions {
             pose_timeout: Duration::from_secs(10),
             wait_for_subscriber: Duration::from_secs(10),
             max_frames: None,
+            max_gap: DEFAULT_MAX_GAP,
             quiet: false,
         }
     }
@@ -159,6 +166,20 @@ pub enum ReplayError {
         /// What the hook saw.
         message: String,
     },
+    /// Realtime: a frame is due too long after the one before.
+    #[error(
+        "realtime: frame seq {seq} (t_ns {t_ns}) is due {gap_s:.3} s after the previous frame, more than the {limit_s:.3} s allowed (--max-gap-s)"
+    )]
+    Gap {
+        /// Frame.
+        seq: u64,
+        /// Its time.
+        t_ns: u64,
+        /// Gap to the previous frame, s.
+        gap_s: f64,
+        /// The limit, s.
+        limit_s: f64,
+    },
     /// Receiving poses failed.
     #[error("lockstep: receiving from `{NAV_POSE_SERVICE}` failed")]
     Receive(#[source] nav_ipc::IoxSource),
@@ -203,7 +224,7 @@ pub(crate) fn replay_with(
         .max_frames
         .map_or(source.len(), |m| m.min(source.len()));
     let mut progress = Progress::new("replay", total, opts.quiet);
-    let mut tally = Tally::new(opts.pace);
+    let mut tally = Tally::new(opts.pace, opts.max_gap);
     while tally.sent < total {
         if ports.node.wait(Duration::ZERO).is_err() {
             tally.interrupted = true;
@@ -214,7 +235,11 @@ pub(crate) fn replay_with(
         else {
             break;
         };
-        let sent_at = tally.send(sample, stamp)?;
+        let interrupted = || ports.node.wait(Duration::ZERO).is_err();
+        let Some(sent_at) = tally.send(sample, stamp, &interrupted)? else {
+            tally.interrupted = true;
+            break;
+        };
         // a failed notify only costs the node a wake-up; frames are still in its buffer
         let _ = ports.notifier.notify();
         progress.inc(1);
@@ -367,6 +392,8 @@ fn fill_sample(
 /// What the send loop counts and measures.
 struct Tally {
     pace: Pace,
+    max_gap: Duration,
+    previous_t_ns: Option<u64>,
     sent: u64,
     undelivered: u64,
     interrupted: bool,
@@ -379,9 +406,11 @@ struct Tally {
 }
 
 impl Tally {
-    fn new(pace: Pace) -> Self {
+    fn new(pace: Pace, max_gap: Duration) -> Self {
         Self {
             pace,
+            max_gap,
+            previous_t_ns: None,
             sent: 0,
             undelivered: 0,
             interrupted: false,
@@ -393,16 +422,37 @@ impl Tally {
         }
     }
 
-    /// Sends `sample` (realtime: at its scheduled time, measuring the delay); returns when.
-    fn send(&mut self, sample: FrameSample, stamp: FrameStamp) -> Result<Instant, ReplayError> {
+    /// Sends `sample` (realtime: at its scheduled time, measuring the delay); returns when, or
+    /// `None` when `interrupted` said so while it waited.
+    fn send(
+        &mut self,
+        sample: FrameSample,
+        stamp: FrameStamp,
+        interrupted: &dyn Fn() -> bool,
+    ) -> Result<Option<Instant>, ReplayError> {
         let send_err = |e: iceoryx2::port::SendError| ReplayError::Send {
             seq: stamp.seq,
             source: e.into(),
         };
         if self.pace == Pace::Realtime {
+            let gap_ns = self
+                .previous_t_ns
+                .map_or(0, |p| stamp.t_ns.saturating_sub(p));
+            if Duration::from_nanos(gap_ns) > self.max_gap {
+                return Err(ReplayError::Gap {
+                    seq: stamp.seq,
+                    t_ns: stamp.t_ns,
+                    gap_s: gap_ns as f64 * 1e-9,
+                    limit_s: self.max_gap.as_secs_f64(),
+                });
+            }
+            self.previous_t_ns = Some(stamp.t_ns);
             let (t0_instant, t0_ns) = *self.schedule.get_or_insert((Instant::now(), stamp.t_ns));
+            // every gap is bounded above, so the schedule stays within reach of an Instant
             let due = t0_instant + Duration::from_nanos(stamp.t_ns.saturating_sub(t0_ns));
-            sleep_until(due);
+            if !sleep_until(due, interrupted) {
+                return Ok(None);
+            }
             let delivered = sample.send().map_err(send_err)?;
             self.jitter
                 .push(Instant::now().saturating_duration_since(due).as_secs_f64() * 1e6);
@@ -416,7 +466,7 @@ impl Tally {
         self.first_send.get_or_insert(sent_at);
         self.last_send = sent_at;
         self.sent += 1;
-        Ok(sent_at)
+        Ok(Some(sent_at))
     }
 
     fn summary(mut self) -> ReplaySummary {
@@ -454,17 +504,22 @@ fn empty_summary(pace: Pace, interrupted: bool) -> ReplaySummary {
 }
 
 /// Sleeps until shortly before `due`, then yields until it passes (the kernel's sleep
-/// overshoots by tens of µs; the final stretch is short enough not to hog a core).
-fn sleep_until(due: Instant) {
+/// overshoots by tens of µs; the final stretch is short enough not to hog a core). Sleeps in
+/// slices of at most 100 ms, asking `interrupted` between them: `false` when it said so.
+fn sleep_until(due: Instant, interrupted: &dyn Fn() -> bool) -> bool {
     const SPIN: Duration = Duration::from_micros(300);
+    const SLICE: Duration = Duration::from_millis(100);
     loop {
         let now = Instant::now();
         if now >= due {
-            return;
+            return true;
         }
         let left = due - now;
         if left > SPIN {
-            std::thread::sleep(left - SPIN);
+            std::thread::sleep((left - SPIN).min(SLICE));
+            if left > SLICE && interrupted() {
+                return false;
+            }
         } else {
             std::thread::yield_now();
         }

@@ -170,7 +170,9 @@ pub struct RangeBin {
     pub e_q_mean_deg: f64,
 }
 
-/// Scores of a run. The keys of DESIGN §11's `metrics.json` come first.
+/// Scores of a run. The keys of DESIGN §11's `metrics.json` come first. The pose scores
+/// (SPEED, e_t, e_q, RMSE, drift) are over the valid frames: without one they are NaN, written
+/// as `null` in `metrics.json` and shown as "no valid pose", never as a perfect 0.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Metrics {
     /// Frames (poses received).
@@ -264,9 +266,10 @@ pub fn nees(r: &FrameRecord) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
+/// Mean; NaN (null in JSON, "no valid pose" in tables) of nothing.
 fn mean(v: &[f64]) -> f64 {
     if v.is_empty() {
-        0.0
+        f64::NAN
     } else {
         v.iter().sum::<f64>() / v.len() as f64
     }
@@ -339,21 +342,25 @@ pub fn score(records: &[FrameRecord], plus: SpeedPlus, bin_m: f64) -> Metrics {
         e_t_mean: mean(&et),
         e_q_mean_deg: mean(&eq).to_degrees(),
         e_q_p95_deg: if eq_sorted.is_empty() {
-            0.0
+            f64::NAN
         } else {
             nav_stats::percentile_sorted(&eq_sorted, 0.95).to_degrees()
         },
         rmse_m: if valid.is_empty() {
-            0.0
+            f64::NAN
         } else {
             (sq / valid.len() as f64).sqrt()
         },
-        drift_rss_m: drift.map(f64::sqrt),
+        drift_rss_m: if valid.is_empty() {
+            [f64::NAN; 3]
+        } else {
+            drift.map(f64::sqrt)
+        },
         rejects,
         recomputes,
         deadline_misses: 0,
         latency_us: Percentiles::of(&mut lat).unwrap_or_default(),
-        e_q_max_deg: eq_sorted.last().copied().unwrap_or(0.0).to_degrees(),
+        e_q_max_deg: eq_sorted.last().copied().unwrap_or(f64::NAN).to_degrees(),
         valid_fraction: valid.len() as f64 / n,
         reject_rate: rejects as f64 / n,
         recompute_rate: recomputes as f64 / n,
@@ -598,6 +605,31 @@ mod tests {
             (0.5, 0.5, 0.5)
         );
         assert_eq!(m.modes, [0, 1, 1, 0]);
+    }
+
+    #[test]
+    fn without_a_valid_pose_the_pose_scores_are_undefined_not_zero() {
+        let mut bad = rec(0, [0.0, 0.0, 2.0], I, [0.0, 0.0, 2.0], I);
+        bad.valid = false;
+        let m = score(&[bad], SpeedPlus::default(), 0.2);
+        assert_eq!((m.frames, m.valid_frames), (1, 0));
+        for (name, v) in [
+            ("speed", m.speed_score),
+            ("speed+", m.speedplus_score),
+            ("e_t", m.e_t_mean),
+            ("e_q", m.e_q_mean_deg),
+            ("e_q p95", m.e_q_p95_deg),
+            ("e_q max", m.e_q_max_deg),
+            ("rmse", m.rmse_m),
+            ("drift x", m.drift_rss_m[0]),
+        ] {
+            assert!(v.is_nan(), "{name} = {v}");
+        }
+        let json: serde_json::Value = serde_json::to_value(&m).unwrap();
+        for key in ["speed_score", "e_t_mean", "e_q_mean_deg", "rmse_m"] {
+            assert!(json[key].is_null(), "{key}: {}", json[key]);
+        }
+        assert_eq!(json["valid_frames"], 0);
     }
 
     fn arb_q() -> impl Strategy<Value = [f64; 4]> {

@@ -33,7 +33,10 @@ impl TrajectorySample {
     }
 }
 
-/// Seconds (≥ 0) to whole nanoseconds, rounded.
+/// The largest time a trajectory row may have, s: what u64 nanoseconds hold.
+pub const MAX_T_S: f64 = u64::MAX as f64 / 1e9;
+
+/// Seconds (≥ 0, ≤ [`MAX_T_S`]: rows are checked when read) to whole nanoseconds, rounded.
 pub fn seconds_to_ns(t_s: f64) -> u64 {
     (t_s * 1e9).round().max(0.0) as u64
 }
@@ -135,6 +138,18 @@ pub enum TrajectoryError {
         /// Previous row's time.
         previous: f64,
     },
+    /// Time does not fit the frames' u64 nanoseconds (about 584 years).
+    #[error(
+        "trajectory {path}: line {line}: t_s = {t_s:?} does not fit a frame time (u64 nanoseconds: at most {MAX_T_S:.0} s)"
+    )]
+    TimeTooLarge {
+        /// File.
+        path: PathBuf,
+        /// Line.
+        line: u64,
+        /// Value.
+        t_s: f64,
+    },
     /// Time is negative.
     #[error("trajectory {path}: line {line}: t_s = {t_s} is negative")]
     NegativeTime {
@@ -217,6 +232,14 @@ impl TrajectoryColumns {
                 t_s,
             });
         }
+        // u64::MAX as f64 is 2^64, one past the largest u64: the cast would saturate
+        if t_s * 1e9 >= u64::MAX as f64 {
+            return Err(TrajectoryError::TimeTooLarge {
+                path: path.to_owned(),
+                line,
+                t_s,
+            });
+        }
         let norm = (qw * qw + qx * qx + qy * qy + qz * qz).sqrt();
         if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
             return Err(TrajectoryError::NotUnit {
@@ -250,8 +273,10 @@ pub fn check_time_order(
     t_s: f64,
     previous: Option<f64>,
 ) -> Result<(), TrajectoryError> {
+    // compared as the frames will carry them: two rows within half a nanosecond would make two
+    // frames at the same time
     match previous {
-        Some(p) if t_s <= p => Err(TrajectoryError::TimeNotIncreasing {
+        Some(p) if seconds_to_ns(t_s) <= seconds_to_ns(p) => Err(TrajectoryError::TimeNotIncreasing {
             path: path.to_owned(),
             line,
             t_s,
@@ -410,6 +435,21 @@ mod tests {
                 "same.csv",
                 format!("{head}{ok}{ok}"),
                 "line 3: t_s = 0 is not after",
+            ),
+            (
+                "huge.csv",
+                format!("{head}{ok}1e308,0,0,2,1,0,0,0\n"),
+                "line 3: t_s = 1e308 does not fit a frame time",
+            ),
+            (
+                "late.csv",
+                format!("{head}{ok}20000000000,0,0,2,1,0,0,0\n"),
+                "line 3: t_s = 20000000000.0 does not fit a frame time",
+            ),
+            (
+                "tie.csv",
+                format!("{head}{ok}0.0000000001,0,0,2,1,0,0,0\n"),
+                "line 3: t_s = 0.0000000001 is not after",
             ),
             (
                 "behind.csv",

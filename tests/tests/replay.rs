@@ -191,3 +191,35 @@ fn no_subscriber_is_a_clear_error() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("no subscriber on `nav/frames`"), "{err}");
 }
+
+#[test]
+fn a_realtime_replay_refuses_a_time_jump_instead_of_waiting_for_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("jump.csv");
+    std::fs::write(
+        &csv,
+        "t_s,x,y,z,qw,qx,qy,qz\n0,0,0,2,1,0,0,0\n0.1,0,0,2,1,0,0,0\n30.1,0,0,2,1,0,0,0\n",
+    )
+    .unwrap();
+    let rec = dir.path().join("jump.mcap");
+    let o = Command::new(workspace_bin("sim-feeder"))
+        .args(["--quiet", "render", "--trajectory"])
+        .arg(&csv)
+        .arg("--out")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let start = std::time::Instant::now();
+    let out = feeder(
+        Prefix::new("jump").as_str(),
+        &[rec.to_str().unwrap(), "--pace", "realtime", "--wait-s", "0"],
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("frame seq 2") && err.contains("due 30.000 s after") && err.contains("10.000 s"),
+        "{err}"
+    );
+    assert!(start.elapsed().as_secs() < 10, "it waited for the gap");
+}

@@ -33,6 +33,10 @@ struct CriteriaArgs {
     /// Fail when fewer poses than this fraction are valid.
     #[arg(long)]
     min_valid_fraction: Option<f64>,
+    /// Fail when fewer poses than this are valid [default: 1, so a run without a valid pose
+    /// fails; 0 for a run that expects the node to reject every frame].
+    #[arg(long)]
+    min_valid_poses: Option<u64>,
     /// Fail when the p99 latency exceeds this, µs.
     #[arg(long)]
     max_p99_us: Option<f64>,
@@ -60,6 +64,7 @@ impl CriteriaArgs {
             max_speed_score: self.max_speed_score,
             max_rmse_m: self.max_rmse_m,
             min_valid_fraction: self.min_valid_fraction,
+            min_valid_poses: self.min_valid_poses,
             max_p99_us: self.max_p99_us,
             max_deadline_misses: self.max_deadline_misses,
             min_refined_fraction: self.min_refined_fraction,

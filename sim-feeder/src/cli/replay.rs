@@ -4,10 +4,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use anyhow::Context;
 use clap::Args;
 use sim_feeder::recording::Recording;
-use sim_feeder::replay::{Pace, RecordingSource, ReplayOptions, ReplaySummary, replay};
+use sim_feeder::replay::{
+    DEFAULT_MAX_GAP, Pace, RecordingSource, ReplayOptions, ReplaySummary, replay,
+};
 use sim_feeder::score::Percentiles;
 
 use super::args::IpcArgs;
@@ -25,6 +26,9 @@ pub(super) struct ReplayArgs {
     /// Seconds to wait for a first subscriber (0: send at once).
     #[arg(long, default_value_t = 10.0)]
     wait_s: f64,
+    /// Realtime: refuse a frame due more than this many seconds after the one before.
+    #[arg(long, default_value_t = DEFAULT_MAX_GAP.as_secs_f64())]
+    max_gap_s: f64,
     /// Replay only the first N frames.
     #[arg(long)]
     frames: Option<u64>,
@@ -44,10 +48,12 @@ pub(super) fn run(a: ReplayArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         pose_timeout: Duration::from_secs_f64(a.pose_timeout_s.max(0.001)),
         wait_for_subscriber: Duration::from_secs_f64(a.wait_s.max(0.0)),
         max_frames: a.frames,
+        max_gap: Duration::try_from_secs_f64(a.max_gap_s)
+            .map_err(|_| anyhow::anyhow!("--max-gap-s {}: not a duration", a.max_gap_s))?,
         quiet,
     };
-    let s = replay(&mut source, &opts)
-        .with_context(|| format!("replay of {}", a.recording.display()))?;
+    // the errors name the recording, the frame or the service themselves
+    let s = replay(&mut source, &opts)?;
     if a.json {
         println!("{}", serde_json::to_string(&s)?);
     } else {

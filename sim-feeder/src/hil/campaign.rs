@@ -186,20 +186,25 @@ fn outcome_row(o: &HilOutcome) -> String {
     }
     let m = &o.metrics;
     format!(
-        "{:<24} {:>6} {:>7.1} {:>9.5} {:>9.3} {:>9.5} {:>9.2} {:>9.0} {:>8} {:>8} {:>6}  {}\n",
+        "{:<24} {:>6} {:>7.1} {:>9} {:>9} {:>9} {:>9} {:>9.0} {:>8} {:>8} {:>6}  {}\n",
         o.name,
         m.frames,
         100.0 * m.valid_fraction,
-        m.e_t_mean,
-        m.e_q_mean_deg,
-        m.speed_score,
-        1000.0 * m.rmse_m,
+        num(m.e_t_mean, 5),
+        num(m.e_q_mean_deg, 3),
+        num(m.speed_score, 5),
+        num(1000.0 * m.rmse_m, 2),
         m.latency_us.p99,
         opt(m.refined_fraction.map(|f| 100.0 * f), 1),
         opt(m.nees_mean, 2),
         opt(m.nees_inside_95.map(|f| 100.0 * f), 1),
         result
     )
+}
+
+/// `v` with `prec` decimals, `-` when undefined (NaN: no valid pose).
+fn num(v: f64, prec: usize) -> String {
+    opt(v.is_finite().then_some(v), prec)
 }
 
 /// `v` with `prec` decimals, `-` when undefined.
@@ -231,30 +236,35 @@ fn scenario_totals(outcomes: &[HilOutcome]) -> String {
     let mut s = String::new();
     for (name, os) in groups {
         let frames: u64 = os.iter().map(|o| o.metrics.valid_frames).sum();
+        // pose scores weighted by valid frames (runs without one carry no weight: their NaN
+        // scores are left out); NaN when no run has a valid frame
         let w = |f: fn(&Metrics) -> f64| {
             if frames == 0 {
-                0.0
+                f64::NAN
             } else {
                 os.iter()
+                    .filter(|o| o.metrics.valid_frames > 0)
                     .map(|o| f(&o.metrics) * o.metrics.valid_frames as f64)
                     .sum::<f64>()
                     / frames as f64
             }
         };
+        let all_frames: u64 = os.iter().map(|o| o.metrics.frames).sum();
+        let valid_fraction = frames as f64 / all_frames.max(1) as f64;
         let passed = os.iter().filter(|o| o.pass).count();
         // refined over the valid frames, NEES over the frames it was taken on
         let refined = weighted(&os, |m| m.refined_fraction.map(|f| (f, m.valid_frames)));
         let nees = weighted(&os, |m| m.nees_mean.map(|v| (v, m.nees_frames)));
         let inside = weighted(&os, |m| m.nees_inside_95.map(|v| (v, m.nees_frames)));
         s += &format!(
-            "{:<24} {:>6} {:>7.1} {:>9.5} {:>9.3} {:>9.5} {:>9.2} {:>9} {:>8} {:>8} {:>6}  {passed}/{} pass\n",
+            "{:<24} {:>6} {:>7.1} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>6}  {passed}/{} pass\n",
             name,
             os.iter().map(|o| o.metrics.frames).sum::<u64>(),
-            100.0 * w(|m| m.valid_fraction),
-            w(|m| m.e_t_mean),
-            w(|m| m.e_q_mean_deg),
-            w(|m| m.speed_score),
-            1000.0 * w(|m| m.rmse_m),
+            100.0 * valid_fraction,
+            num(w(|m| m.e_t_mean), 5),
+            num(w(|m| m.e_q_mean_deg), 3),
+            num(w(|m| m.speed_score), 5),
+            num(1000.0 * w(|m| m.rmse_m), 2),
             "",
             opt(refined.map(|f| 100.0 * f), 1),
             opt(nees, 2),

@@ -22,6 +22,9 @@ pub struct Criteria {
     pub max_rmse_m: Option<f64>,
     /// Smallest fraction of valid poses.
     pub min_valid_fraction: Option<f64>,
+    /// Smallest number of valid poses; 1 when not set, so a run without a single valid pose
+    /// fails by default (set 0 for a run that expects the node to reject everything).
+    pub min_valid_poses: Option<u64>,
     /// Largest p99 latency, µs.
     pub max_p99_us: Option<f64>,
     /// Largest number of deadline misses.
@@ -61,7 +64,13 @@ impl CriterionResult {
                 } else {
                     ">"
                 };
-                format!("{} {:.5} {op} {}", self.name, self.value, self.limit)
+                if self.name == "min_valid_poses" && self.value == 0.0 {
+                    format!("min_valid_poses 0 < {} (no valid pose)", self.limit)
+                } else if matches!(self.name.as_str(), "min_valid_poses" | "max_deadline_misses") {
+                    format!("{} {} {op} {}", self.name, self.value, self.limit)
+                } else {
+                    format!("{} {:.5} {op} {}", self.name, self.value, self.limit)
+                }
             }
         }
     }
@@ -83,6 +92,7 @@ impl Criteria {
             max_speed_score: other.max_speed_score.or(self.max_speed_score),
             max_rmse_m: other.max_rmse_m.or(self.max_rmse_m),
             min_valid_fraction: other.min_valid_fraction.or(self.min_valid_fraction),
+            min_valid_poses: other.min_valid_poses.or(self.min_valid_poses),
             max_p99_us: other.max_p99_us.or(self.max_p99_us),
             max_deadline_misses: other.max_deadline_misses.or(self.max_deadline_misses),
             min_refined_fraction: other.min_refined_fraction.or(self.min_refined_fraction),
@@ -90,11 +100,22 @@ impl Criteria {
         }
     }
 
-    /// Checks `m`; one result per criterion set. Pose scores of a run without a single valid
+    /// Checks `m`; one result per criterion set, and `min_valid_poses` always (1 by default).
+    /// Pose scores of a run without a single valid
     /// pose are undefined (NaN) and fail; so do the refined fraction without a valid pose and
     /// the mean NEES without a valid pose with a usable covariance, saying why.
     pub(crate) fn evaluate(&self, m: &Metrics) -> Vec<CriterionResult> {
         let mut out = Vec::new();
+        let least = self.min_valid_poses.unwrap_or(1);
+        if least > 0 {
+            out.push(CriterionResult {
+                name: "min_valid_poses".into(),
+                limit: least as f64,
+                value: m.valid_frames as f64,
+                pass: m.valid_frames >= least,
+                undefined: None,
+            });
+        }
         let mut max = |name: &str, limit: Option<f64>, value: f64| {
             if let Some(limit) = limit {
                 out.push(CriterionResult {
@@ -190,8 +211,9 @@ mod tests {
         let mut m = score(&[], SpeedPlus::default(), RANGE_BIN_M);
         m.refined_fraction = Some(0.95);
         m.nees_mean = Some(6.3);
+        m.valid_frames = 10;
         let r = c.evaluate(&m);
-        assert_eq!(r.len(), 2);
+        assert_eq!(r.len(), 3);
         assert!(r.iter().all(|c| c.pass && c.undefined.is_none()), "{r:?}");
 
         m.refined_fraction = Some(0.5);
@@ -236,12 +258,41 @@ mod tests {
             max_p99_us: Some(1.0),
             ..Criteria::default()
         }
-        .evaluate(&m)[0];
+        .evaluate(&m)[1];
         let json = serde_json::to_value(held).unwrap();
         assert_eq!(
             json.as_object().unwrap().keys().collect::<Vec<_>>(),
             ["limit", "name", "pass", "value"]
         );
+    }
+
+    #[test]
+    fn a_run_without_a_valid_pose_fails_without_any_criterion_set() {
+        let mut m = score(&[], SpeedPlus::default(), RANGE_BIN_M);
+        let r = Criteria::default().evaluate(&m);
+        assert_eq!(r.len(), 1);
+        assert!(!r[0].pass);
+        assert_eq!(r[0].failure(), "min_valid_poses 0 < 1 (no valid pose)");
+        // the pose criteria are undefined, never a perfect 0
+        let r = Criteria {
+            max_e_t: Some(0.01),
+            min_valid_fraction: Some(0.9),
+            ..Criteria::default()
+        }
+        .evaluate(&m);
+        let e_t = result(&r, "max_e_t");
+        assert!(!e_t.pass && e_t.value.is_nan());
+        // a fraction under its minimum reads the right way round
+        assert_eq!(
+            result(&r, "min_valid_fraction").failure(),
+            "min_valid_fraction 0.00000 < 0.9"
+        );
+        // one valid pose passes the default; 0 turns it off for runs that expect rejections
+        m.valid_frames = 1;
+        assert!(Criteria::default().evaluate(&m)[0].pass);
+        m.valid_frames = 0;
+        let off: Criteria = toml::from_str("min_valid_poses = 0\n").unwrap();
+        assert!(off.evaluate(&m).is_empty());
     }
 
     #[test]

@@ -199,6 +199,7 @@ fn lockstep(
         pose_timeout: s.pose_timeout,
         wait_for_subscriber: s.ready_timeout,
         max_frames: None,
+        max_gap: crate::replay::DEFAULT_MAX_GAP,
         quiet: s.quiet,
     };
     let mut source = RecordingSource::new(rec)?;

@@ -116,31 +116,42 @@ fn criteria_table(h: &mut String, criteria: &[CriterionResult]) {
 
 fn summary_table(h: &mut String, m: &Metrics) {
     h.push_str("<h2>Summary</h2><table>");
+    // the pose scores are over the valid frames: without one there is nothing to show
+    let pose = |v: String| {
+        if m.valid_frames == 0 {
+            "no valid pose".to_owned()
+        } else {
+            v
+        }
+    };
     let rows: [(&str, String); 18] = [
         ("frames", m.frames.to_string()),
         (
             "valid frames",
             format!("{} ({:.1} %)", m.valid_frames, 100.0 * m.valid_fraction),
         ),
-        ("SPEED score", format!("{:.5}", m.speed_score)),
-        ("SPEED+ score", format!("{:.5}", m.speedplus_score)),
-        ("mean e_t", format!("{:.5}", m.e_t_mean)),
+        ("SPEED score", pose(format!("{:.5}", m.speed_score))),
+        ("SPEED+ score", pose(format!("{:.5}", m.speedplus_score))),
+        ("mean e_t", pose(format!("{:.5}", m.e_t_mean))),
         (
             "orientation error mean / p95 / max (deg)",
-            format!(
+            pose(format!(
                 "{:.3} / {:.3} / {:.3}",
                 m.e_q_mean_deg, m.e_q_p95_deg, m.e_q_max_deg
-            ),
+            )),
         ),
-        ("translation RMSE (mm)", format!("{:.2}", 1000.0 * m.rmse_m)),
+        (
+            "translation RMSE (mm)",
+            pose(format!("{:.2}", 1000.0 * m.rmse_m)),
+        ),
         (
             "drift RSS x / y / z (mm)",
-            format!(
+            pose(format!(
                 "{:.1} / {:.1} / {:.1}",
                 1000.0 * m.drift_rss_m[0],
                 1000.0 * m.drift_rss_m[1],
                 1000.0 * m.drift_rss_m[2]
-            ),
+            )),
         ),
         (
             "rejects (rate)",
