@@ -32,6 +32,7 @@ pub mod replay;
 pub mod run;
 pub mod scenario;
 pub mod score;
+pub mod signal;
 pub mod target_model;
 
 mod background;
@@ -41,4 +42,4 @@ mod report;
 mod rng;
 mod target;
 mod texture;
-mod trajectory;
+pub mod trajectory;

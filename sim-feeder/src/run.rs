@@ -97,6 +97,16 @@ pub enum RunError {
     /// Zero frames asked for.
     #[error("--frames must be at least 1")]
     NoFrames,
+    /// SIGINT or SIGTERM arrived ([`crate::signal`]); the partial file was removed.
+    #[error("interrupted after {frames} of {total} frames; {path} was not written")]
+    Interrupted {
+        /// The recording that was being written.
+        path: std::path::PathBuf,
+        /// Frames written.
+        frames: usize,
+        /// Frames asked for.
+        total: usize,
+    },
 }
 
 /// A scene and the poses to render it at.
@@ -350,6 +360,15 @@ impl RenderRun {
                 })
                 .collect();
             for i in 0..n {
+                if crate::signal::interrupted() {
+                    // dropping the receivers stops the workers; dropping the writer removes
+                    // the partial file
+                    return Err(RunError::Interrupted {
+                        path: path.to_owned(),
+                        frames: i,
+                        total: n,
+                    });
+                }
                 let (rgb, depth) = receivers[i % threads]
                     .recv()
                     .expect("render worker finished early");

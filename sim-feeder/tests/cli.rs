@@ -460,3 +460,31 @@ fn hil_takes_the_refinement_criteria_as_flags_and_in_criteria_files() {
     std::fs::write(&c, "max_nees_mean = \"eight\"\n").unwrap();
     refused(&args(&c), &["criteria.toml", "max_nees_mean"]);
 }
+
+#[test]
+#[allow(unsafe_code)] // kill(2)
+fn an_interrupted_render_leaves_neither_the_file_nor_its_partial() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("long.mcap");
+    let partial = dir.path().join("long.mcap.partial");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sim-feeder"))
+        .args(["--quiet", "render", "--scenario", "tumble", "--seed", "1"])
+        .args(["--frames", "100000", "--threads", "1", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !partial.exists() {
+        assert!(start.elapsed().as_secs() < 60, "no partial file");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    // SAFETY: kill(2) on our own child's pid
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted after") && err.contains("long.mcap"), "{err}");
+    assert!(!out.exists() && !partial.exists());
+}

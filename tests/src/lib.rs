@@ -33,7 +33,8 @@ impl Prefix {
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.subsec_nanos());
-        Self(format!("nav_e2e_{}_{}_{nanos}", test, std::process::id()))
+        // the trailing `-` keeps one prefix from being the start of another
+        Self(format!("nav_e2e_{}_{}_{nanos}-", test, std::process::id()))
     }
 
     /// The prefix.
@@ -44,14 +45,9 @@ impl Prefix {
 
 impl Drop for Prefix {
     fn drop(&mut self) {
-        // iceoryx2 leaves a small management segment per prefix; do not pile them up
-        if let Ok(entries) = std::fs::read_dir("/dev/shm") {
-            for e in entries.flatten() {
-                if e.file_name().to_string_lossy().starts_with(&self.0) {
-                    let _ = std::fs::remove_file(e.path());
-                }
-            }
-        }
+        // iceoryx2 leaves a small management segment per prefix (and the event sockets of
+        // nodes killed in a test): do not pile them up
+        nav_ipc::IpcConfig::with_prefix(self.0.clone()).remove_leftovers();
     }
 }
 

@@ -220,7 +220,8 @@ fn a_node_killed_mid_run_gives_a_clear_error_and_no_hang() {
         ],
     );
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(!o.status.success(), "{stdout}");
+    // the run could not complete: an error (1), not a failed criterion (2)
+    assert_eq!(o.status.code(), Some(1), "{stdout}");
     assert!(
         start.elapsed() < Duration::from_secs(60),
         "the harness took {:?}",
@@ -238,6 +239,61 @@ fn a_node_killed_mid_run_gives_a_clear_error_and_no_hang() {
         "poses collected before the node died are kept"
     );
     assert!(out.join("report.html").is_file());
+}
+
+/// Files in `/dev/shm` and iceoryx2's folder under the private prefixes of the hil process
+/// `pid`.
+fn leftovers(pid: u32) -> Vec<String> {
+    let start = format!("nav_hil_{pid}_");
+    ["/dev/shm", "/tmp/iceoryx2"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(d).into_iter().flatten().flatten())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(&start))
+        .collect()
+}
+
+#[test]
+#[allow(unsafe_code)] // kill(2)
+fn an_interrupted_run_exits_130_says_how_far_it_got_and_leaves_no_shared_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut child = Command::new(workspace_bin("sim-feeder"))
+        .current_dir(repo())
+        .args(["--quiet", "hil", "--out"])
+        .arg(&out)
+        .args(["--scenario", "approach", "--seed", "44", "--frames", "600"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    // interrupt once 30 frames have gone by on the run's private prefix
+    let probe = Command::new(workspace_bin("frame-probe"))
+        .args(["--prefix", &format!("nav_hil_{pid}_0-"), "--frames", "30"])
+        .args(["--timeout-s", "120"])
+        .output()
+        .unwrap();
+    assert!(probe.status.success(), "{}", String::from_utf8_lossy(&probe.stdout));
+    // SAFETY: kill(2) on our own child's pid
+    assert_eq!(unsafe { libc::kill(pid as i32, libc::SIGINT) }, 0);
+    let o = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(130), "{stdout}");
+    let said = stdout
+        .lines()
+        .find(|l| l.contains("interrupted by a signal"))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    // "N frames sent, M answered": every answered frame was sent, and M poses were scored
+    let n = |what: &str| -> u64 {
+        let before = said.split(what).next().unwrap();
+        before.rsplit(' ').next().unwrap().parse().unwrap()
+    };
+    let (sent, answered) = (n(" frames sent"), n(" answered"));
+    assert!(sent >= 30 && answered <= sent && answered + 1 >= sent, "{said}");
+    let csv = std::fs::read_to_string(out.join("poses.csv")).unwrap();
+    assert_eq!(csv.lines().count() as u64 - 1, answered, "{said}");
+    assert!(leftovers(pid).is_empty(), "{:?}", leftovers(pid));
 }
 
 #[test]

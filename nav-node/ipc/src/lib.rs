@@ -97,10 +97,36 @@ impl IpcConfig {
         }
     }
 
-    /// Creates an iceoryx2 node named `name` in this configuration.
-    ///
-    /// Signal handling is left to iceoryx2 (SIGINT/SIGTERM end [`Node::wait`]).
-    pub fn node(&self, name: &str) -> Result<Node<Ipc>, IpcError> {
+    /// Removes the files iceoryx2 left under this configuration's prefix in `/dev/shm` and in
+    /// its root folder (a small management segment per prefix, the event sockets of nodes that
+    /// did not close them); the number removed. Only for a private prefix that no live process
+    /// uses any more (a test's, a HIL run's): without a prefix it removes nothing.
+    pub fn remove_leftovers(&self) -> usize {
+        let Some(prefix) = self.prefix.as_deref().filter(|p| !p.is_empty()) else {
+            return 0;
+        };
+        let root = self
+            .iceoryx2_config()
+            .map(|c| c.global.root_path().to_string())
+            .unwrap_or_else(|_| "/tmp/iceoryx2/".into());
+        let mut removed = 0;
+        for dir in ["/dev/shm", root.as_str()] {
+            let Ok(entries) = std::fs::read_dir(dir) else {
+                continue;
+            };
+            for e in entries.flatten() {
+                // files and sockets; unlink(2) refuses folders
+                if e.file_name().to_string_lossy().starts_with(prefix)
+                    && std::fs::remove_file(e.path()).is_ok()
+                {
+                    removed += 1;
+                }
+            }
+        }
+        removed
+    }
+
+    fn iceoryx2_config(&self) -> Result<Config, IpcError> {
         let mut config = match &self.config_file {
             None => Config::default(),
             Some(path) => {
@@ -117,6 +143,14 @@ impl IpcConfig {
             config.global.prefix =
                 FileName::new(prefix.as_bytes()).map_err(|_| IpcError::Prefix(prefix.clone()))?;
         }
+        Ok(config)
+    }
+
+    /// Creates an iceoryx2 node named `name` in this configuration.
+    ///
+    /// Signal handling is left to iceoryx2 (SIGINT/SIGTERM end [`Node::wait`]).
+    pub fn node(&self, name: &str) -> Result<Node<Ipc>, IpcError> {
+        let config = self.iceoryx2_config()?;
         let node_err = |source: IoxSource| IpcError::Node {
             name: name.to_owned(),
             source,
@@ -352,15 +386,15 @@ mod tests {
         }
         assert!(IpcConfig::with_prefix("bad/prefix").node("x").is_err());
         drop((a, b));
-        for e in std::fs::read_dir("/dev/shm")
+        assert!(cfg.remove_leftovers() >= 1, "the management segment is left");
+        let left: Vec<_> = std::fs::read_dir("/dev/shm")
             .into_iter()
             .flatten()
             .flatten()
-        {
-            if e.file_name().to_string_lossy().starts_with(&prefix) {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
+            .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+            .collect();
+        assert!(left.is_empty(), "{left:?}");
+        assert_eq!(IpcConfig::default().remove_leftovers(), 0);
     }
 }
 

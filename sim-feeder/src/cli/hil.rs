@@ -1,5 +1,6 @@
 //! `sim-feeder hil`: one run (scenario, trajectory or recording) or a campaign through the real
-//! node; exit code 2 when a run fails.
+//! node; exit code 2 when a run fails a criterion, 1 when a run could not complete, 130 when
+//! interrupted.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -161,14 +162,34 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         if runs.len() > 1 {
             eprintln!("hil: run {}/{}: {}", k + 1, runs.len(), run.name);
         }
-        outcomes.push(run_hil(run, &settings)?);
+        let o = run_hil(run, &settings)?;
+        let stop = o.interrupted;
+        outcomes.push(o);
+        if stop && k + 1 < runs.len() {
+            eprintln!(
+                "hil: interrupted; {} of {} runs not started",
+                runs.len() - k - 1,
+                runs.len()
+            );
+            break;
+        }
     }
     print_summary(&a.out, &outcomes)?;
-    Ok(if outcomes.iter().all(|o| o.pass) {
+    Ok(exit_code(&outcomes))
+}
+
+/// 0 when every run passed, 2 when a run completed and failed a criterion, 1 when a run could
+/// not be completed (the node died or stopped answering), 130 when interrupted.
+fn exit_code(outcomes: &[HilOutcome]) -> ExitCode {
+    if outcomes.iter().any(|o| o.interrupted) {
+        ExitCode::from(130)
+    } else if outcomes.iter().any(|o| o.error.is_some()) {
+        ExitCode::from(1)
+    } else if outcomes.iter().all(|o| o.pass) {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(2)
-    })
+    }
 }
 
 /// Attach, or spawn the nav-node next to this executable (or `--node-bin`) with `--config`.

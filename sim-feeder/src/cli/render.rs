@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::bail;
 use clap::Args;
-use sim_feeder::run::{BackgroundChoice, PoseSource, RenderRun, SceneOptions};
+use sim_feeder::run::{BackgroundChoice, PoseSource, RenderRun, RunError, SceneOptions};
 use sim_feeder::scenario::{DEFAULT_RATE_HZ, ScenarioKind};
 
 use super::args::{CameraArgs, default_threads, parse_vec3};
@@ -89,7 +89,14 @@ pub(super) fn run(a: RenderArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         blur_px: a.blur_px,
     };
     let run = RenderRun::new(&source, &opts)?;
-    let s = run.render_to_recording(&a.out, a.force, a.threads, quiet)?;
+    sim_feeder::signal::install();
+    let s = match run.render_to_recording(&a.out, a.force, a.threads, quiet) {
+        Err(e @ RunError::Interrupted { .. }) => {
+            eprintln!("render: {e}");
+            return Ok(ExitCode::from(130));
+        }
+        r => r?,
+    };
     println!(
         "rendered {} frames ({}, seed {}, {} background) to {} in {:.2} s: {:.0} frames/s on {} thread(s)",
         s.frames,

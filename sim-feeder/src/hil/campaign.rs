@@ -318,6 +318,7 @@ mod tests {
             metrics: m,
             criteria,
             error: None,
+            interrupted: false,
             out: "/out".into(),
         }
     }

@@ -99,6 +99,8 @@ pub struct HilOutcome {
     pub pass: bool,
     /// What went wrong, when something did (node died, timeout, …).
     pub error: Option<String>,
+    /// Stopped by SIGINT or SIGTERM (then `error` says how far it got).
+    pub interrupted: bool,
     /// Output folder.
     pub out: PathBuf,
 }

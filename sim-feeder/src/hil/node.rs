@@ -130,19 +130,41 @@ pub(super) fn latest_health(sub: &HealthSubscriber, last: &mut Option<NodeHealth
     }
 }
 
-/// The last health for an error message.
+/// The last health for an error message, with its mode by name (`None`: none received).
 pub(super) fn describe(h: &Option<NodeHealth>) -> String {
     match h {
-        None => "no health received".into(),
+        None => "no health received from the node".into(),
         Some(h) => format!(
-            "last health: mode {}, frames in {}, poses out {}, rejected {}, seq {}",
-            h.mode, h.frames_in, h.poses_out, h.frames_rejected, h.last_seq
+            "node's last health: mode {}, frames in {}, poses out {}, rejected {}, last seq {}",
+            crate::score::MODE_NAMES
+                .get(h.mode as usize)
+                .map_or_else(|| format!("{} (unknown)", h.mode), |m| m.to_string()),
+            h.frames_in,
+            h.poses_out,
+            h.frames_rejected,
+            h.last_seq
         ),
     }
 }
 
 /// Resets a running node to ACQUIRING over `nav/command`; its health as it answered.
 pub(super) fn reset_attached(node: &Node<Ipc>, timeout: Duration) -> Result<NodeHealth, String> {
+    command(node, NAV_COMMAND_RESET, "reset", timeout)
+}
+
+/// Asks a running node for its status over `nav/command` (fresher than the last periodic
+/// health); `None` when it does not answer within `timeout`.
+pub(super) fn status(node: &Node<Ipc>, timeout: Duration) -> Option<NodeHealth> {
+    command(node, NAV_COMMAND_STATUS, "status", timeout).ok()
+}
+
+/// Sends `command` and returns the health of the answer.
+fn command(
+    node: &Node<Ipc>,
+    command: u32,
+    what: &str,
+    timeout: Duration,
+) -> Result<NodeHealth, String> {
     let service = nav_ipc::command(node).map_err(|e| format!("{:#}", anyhow::Error::from(e)))?;
     let client = service
         .client_builder()
@@ -164,10 +186,10 @@ pub(super) fn reset_attached(node: &Node<Ipc>, timeout: Duration) -> Result<Node
                 client
                     .send_copy(CommandRequest {
                         layout_version: NAV_LAYOUT_VERSION,
-                        command: NAV_COMMAND_RESET,
+                        command,
                         request_id,
                     })
-                    .map_err(|e| format!("{NAV_COMMAND_SERVICE}: cannot send the reset: {e}"))?,
+                    .map_err(|e| format!("{NAV_COMMAND_SERVICE}: cannot send the {what}: {e}"))?,
             );
             sent_at = Instant::now();
             if let Some(n) = &notifier {
@@ -180,7 +202,7 @@ pub(super) fn reset_attached(node: &Node<Ipc>, timeout: Duration) -> Result<Node
         std::thread::sleep(Duration::from_millis(10));
     }
     Err(format!(
-        "no node answered the reset command on {NAV_COMMAND_SERVICE} within {:.0} s",
+        "no node answered the {what} command on {NAV_COMMAND_SERVICE} within {:.0} s",
         timeout.as_secs_f64()
     ))
 }
@@ -189,8 +211,9 @@ pub(super) fn reset_attached(node: &Node<Ipc>, timeout: Duration) -> Result<Node
 pub(super) fn private_prefix() -> String {
     use std::sync::atomic::{AtomicU64, Ordering};
     static N: AtomicU64 = AtomicU64::new(0);
+    // the trailing `-` keeps one prefix from being the start of another (`_1-` vs `_10-`)
     format!(
-        "nav_hil_{}_{}",
+        "nav_hil_{}_{}-",
         std::process::id(),
         N.fetch_add(1, Ordering::Relaxed)
     )

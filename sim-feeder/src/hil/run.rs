@@ -11,6 +11,7 @@ use nav_msgs::*;
 
 use super::node::{
     NodeProcess, describe, health_subscriber, latest_health, private_prefix, reset_attached,
+    status,
 };
 use super::{HilOutcome, HilRun, HilSettings, HilSource, NodeLaunch};
 use crate::recording::Recording;
@@ -20,6 +21,9 @@ use crate::replay::{
 use crate::report::write_report;
 use crate::run::RenderRun;
 use crate::score::{FrameRecord, RANGE_BIN_M, score, write_poses_csv};
+
+/// How the error of an interrupted run starts ([`HilOutcome::interrupted`]).
+const INTERRUPTED: &str = "interrupted by a signal";
 
 /// Runs one HIL run; errors only for set-up problems the caller must see (bad input, no output
 /// folder). A node failure during the run is reported in the outcome, with what was collected.
@@ -69,6 +73,7 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
         metrics,
         criteria,
         pass,
+        interrupted: error.as_deref().is_some_and(|e| e.starts_with(INTERRUPTED)),
         error,
         out: run.out.clone(),
     })
@@ -103,10 +108,26 @@ struct Collected {
     error: Option<String>,
 }
 
-/// Starts (or resets) the node, waits for it, replays `rec` in lockstep and stops the node.
+/// Starts (or resets) the node, waits for it, replays `rec` in lockstep and stops the node;
+/// then removes what iceoryx2 left under the private prefix of a node it started.
 fn drive_node(run: &HilRun, s: &HilSettings, rec: &Recording) -> anyhow::Result<Collected> {
     let mut ipc = s.ipc.clone();
-    let mut process = start_node(run, &s.node, &mut ipc)?;
+    let process = start_node(run, &s.node, &mut ipc)?;
+    let private = process.is_some() && s.ipc.prefix.is_none();
+    let collected = drive_started(s, rec, &ipc, process);
+    if private {
+        ipc.remove_leftovers();
+    }
+    collected
+}
+
+/// [`drive_node`] once the node is started: every iceoryx2 port is closed on return.
+fn drive_started(
+    s: &HilSettings,
+    rec: &Recording,
+    ipc: &IpcConfig,
+    mut process: Option<NodeProcess>,
+) -> anyhow::Result<Collected> {
     let node = ipc.node("sim-feeder-hil")?;
     let health_sub = health_subscriber(&node)?;
     let mut last_health = None;
@@ -117,13 +138,17 @@ fn drive_node(run: &HilRun, s: &HilSettings, rec: &Recording) -> anyhow::Result<
     };
     let deadline_misses_before = last_health.map_or(0, |h| h.deadline_misses);
     let (poses, summary, mut error) = match ready {
-        Ok(()) => lockstep(rec, &ipc, s, process.as_mut())?,
+        Ok(()) => lockstep(rec, ipc, s, process.as_mut())?,
         Err(e) => (BTreeMap::new(), None, Some(e)),
     };
     // the node's final health (deadline misses live there)
     std::thread::sleep(Duration::from_millis(50));
     latest_health(&health_sub, &mut last_health);
     if let Some(e) = error.as_mut() {
+        // the periodic health may be a second old: ask the node (when it still answers)
+        if let Some(h) = status(&node, Duration::from_millis(500)) {
+            last_health = Some(h);
+        }
         e.push_str(&format!("; {}", describe(&last_health)));
     }
     if let Some(p) = process
@@ -205,9 +230,13 @@ fn lockstep(
     let mut source = RecordingSource::new(rec)?;
     let (summary, error) = match replay_with(&mut source, &opts, &mut hooks) {
         Ok(sum) => {
-            let error = sum
-                .interrupted
-                .then(|| format!("interrupted after {} frames", sum.frames));
+            let error = sum.interrupted.then(|| {
+                format!(
+                    "{INTERRUPTED}: {} frames sent, {} answered",
+                    sum.frames,
+                    hooks.poses.len()
+                )
+            });
             (Some(sum), error)
         }
         Err(e) => (None, Some(format!("{e}"))),
