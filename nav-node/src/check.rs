@@ -9,6 +9,9 @@ use crate::load;
 /// `nav-node check --config FILE`.
 pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     let (cfg, manifest) = load(config)?;
+    // what `run` refuses before it starts, refused here with the same message
+    crate::node::checked_ipc_config(&cfg)?;
+    crate::realtime::check_cores(&cfg)?;
     println!("config     {}", cfg.path.display());
     println!(
         "manifest   {} (model id {:016x}, {} parameters)",

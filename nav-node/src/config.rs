@@ -232,15 +232,75 @@ impl Config {
                 rule: "must be 0 (normal scheduling) or 1..=99",
             }));
         }
-        for (key, v) in [
-            ("timing.deadline_ms", self.timing.deadline_ms),
-            ("timing.health_period_ms", self.timing.health_period_ms),
-            ("timing.input_stale_ms", self.timing.input_stale_ms),
-            ("logging.warn_interval_ms", self.logging.warn_interval_ms),
+        // an hour at most: these become Durations and timer arithmetic (1e308 ms would overflow
+        // them), and a frame deadline of more than a minute is a typo
+        for (key, v, most, rule) in [
+            (
+                "timing.deadline_ms",
+                self.timing.deadline_ms,
+                60_000.0,
+                "must be a positive number of ms, at most 60000 (a minute)",
+            ),
+            (
+                "timing.health_period_ms",
+                self.timing.health_period_ms,
+                HOUR_MS,
+                AT_MOST_AN_HOUR,
+            ),
+            (
+                "timing.input_stale_ms",
+                self.timing.input_stale_ms,
+                HOUR_MS,
+                AT_MOST_AN_HOUR,
+            ),
+            (
+                "logging.warn_interval_ms",
+                self.logging.warn_interval_ms,
+                HOUR_MS,
+                AT_MOST_AN_HOUR,
+            ),
         ] {
             positive(key, v).map_err(value)?;
+            if v > most {
+                return Err(value(nav_pipeline::config::ValueError {
+                    key,
+                    value: v.to_string(),
+                    rule,
+                }));
+            }
         }
+        check_log_level(&self.logging.level).map_err(value)?;
         Ok(())
+    }
+}
+
+const HOUR_MS: f64 = 3_600_000.0;
+const AT_MOST_AN_HOUR: &str = "must be a positive number of ms, at most 3600000 (an hour)";
+
+/// Level names of a `tracing` filter.
+const LEVELS: [&str; 6] = ["off", "error", "warn", "info", "debug", "trace"];
+
+/// `logging.level`: a level, or comma-separated `LEVEL` and `TARGET=LEVEL` directives. A bare
+/// word that is not a level would be taken by `tracing` as a target name, and the node would
+/// log nothing else: refused.
+fn check_log_level(level: &str) -> Result<(), nav_pipeline::config::ValueError> {
+    let is_level = |l: &str| LEVELS.iter().any(|n| n.eq_ignore_ascii_case(l.trim()));
+    let ok = !level.trim().is_empty()
+        && level.split(',').all(|d| match d.split_once('=') {
+            None => is_level(d),
+            Some((target, l)) => {
+                let t = target.trim();
+                !t.is_empty() && !t.contains(char::is_whitespace) && is_level(l)
+            }
+        });
+    if ok {
+        Ok(())
+    } else {
+        Err(nav_pipeline::config::ValueError {
+            key: "logging.level",
+            value: format!("{level:?}"),
+            rule: "must be off, error, warn, info, debug or trace, or directives like `info,nav_pipeline=debug`",
+        })
     }
 }
 
@@ -295,5 +355,27 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("/nonexistent/nav.toml"), "{e}");
+    }
+
+    #[test]
+    fn a_log_level_tracing_would_read_as_a_target_and_endless_durations_are_refused() {
+        let p = Path::new("x.toml");
+        let level = |l: &str| {
+            let t = default_text().replace("level = \"info\"", &format!("level = {l:?}"));
+            Config::parse(&t, p).map(drop).map_err(|e| e.to_string())
+        };
+        for good in ["info", "DEBUG", "warn,nav_pipeline=debug", "nav_node=trace,off"] {
+            assert_eq!(level(good), Ok(()), "{good}");
+        }
+        for bad in ["verbose", "", "info,", "nav_node", "nav_node=loud", "=info"] {
+            let e = level(bad).unwrap_err();
+            assert!(e.contains("`logging.level`") && e.contains("must be off, error"), "{bad}: {e}");
+        }
+        let t = default_text().replace("deadline_ms = 20.0", "deadline_ms = 1e308");
+        let e = Config::parse(&t, p).unwrap_err().to_string();
+        assert!(e.contains("`timing.deadline_ms`") && e.contains("at most 60000"), "{e}");
+        let t = default_text().replace("health_period_ms = 1000.0", "health_period_ms = inf");
+        let e = Config::parse(&t, p).unwrap_err().to_string();
+        assert!(e.contains("`timing.health_period_ms` = inf"), "{e}");
     }
 }

@@ -93,14 +93,11 @@ fn main() -> ExitCode {
 
 fn run(config: &Path) -> anyhow::Result<ExitCode> {
     let (cfg, manifest) = load(config)?;
+    // refused before anything starts, with the message `check` gives
+    node::checked_ipc_config(&cfg)?;
     init_logging(&cfg);
     // before the models load: pages locked from here on, the backbone thread inherits the policy
-    let rt = realtime::apply(&cfg).map_err(|r| {
-        anyhow::anyhow!(
-            "config {}: {r} (realtime.on_failure = \"stop\")",
-            cfg.path.display()
-        )
-    })?;
+    let rt = realtime::apply(&cfg).map_err(|r| realtime::stop_error(&cfg, &r))?;
     for d in &rt.done {
         tracing::info!("real-time: {d}");
     }

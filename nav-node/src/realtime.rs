@@ -29,6 +29,69 @@ pub struct Applied {
     pub refused: Vec<Refused>,
 }
 
+fn main_core_refused(core: usize) -> Refused {
+    Refused {
+        setting: "threads.pin_cores".into(),
+        message: format!(
+            "cannot pin the main thread to core {core} (this machine has {} cores, or the affinity mask forbids it)",
+            std::thread::available_parallelism().map_or(0, |n| n.get())
+        ),
+    }
+}
+
+fn allowed_cores() -> Vec<usize> {
+    core_affinity::get_core_ids()
+        .unwrap_or_default()
+        .iter()
+        .map(|c| c.id)
+        .collect()
+}
+
+/// The second backbone thread pins itself when it starts; a core it cannot have is known now.
+fn second_core_refused(cfg: &Config) -> Option<Refused> {
+    let &core = cfg.threads.pin_cores.get(1)?;
+    let allowed = allowed_cores();
+    (cfg.threads.backbones == 2 && !allowed.contains(&core)).then(|| Refused {
+        setting: "threads.pin_cores".into(),
+        message: format!(
+            "cannot pin the second backbone thread to core {core} (cores allowed here: {allowed:?})"
+        ),
+    })
+}
+
+/// What `check` can tell of `[threads] pin_cores` without pinning anything: a core that this
+/// process may not run on is refused as [`apply`] would refuse it, an error with
+/// `on_failure = "stop"` (the message `run` gives), a printed warning otherwise.
+pub fn check_cores(cfg: &Config) -> anyhow::Result<()> {
+    let allowed = allowed_cores();
+    let mut refused: Vec<Refused> = cfg
+        .threads
+        .pin_cores
+        .first()
+        .filter(|c| !allowed.contains(c))
+        .map(|&c| main_core_refused(c))
+        .into_iter()
+        .collect();
+    refused.extend(second_core_refused(cfg));
+    match refused.first() {
+        Some(r) if cfg.realtime.on_failure == OnFailure::Stop => Err(stop_error(cfg, r)),
+        _ => {
+            for r in &refused {
+                println!("warning    {r} (run warns and goes on without it)");
+            }
+            Ok(())
+        }
+    }
+}
+
+/// The error `run` stops with when a setting is refused and `on_failure = "stop"`.
+pub fn stop_error(cfg: &Config, r: &Refused) -> anyhow::Error {
+    anyhow::anyhow!(
+        "config {}: {r} (realtime.on_failure = \"stop\")",
+        cfg.path.display()
+    )
+}
+
 fn errno() -> std::io::Error {
     std::io::Error::last_os_error()
 }
@@ -78,30 +141,11 @@ pub fn apply(cfg: &Config) -> Result<Applied, Refused> {
         if pin_current_thread(core) {
             out.done.push(format!("main thread pinned to core {core}"));
         } else {
-            out.refused.push(Refused {
-                setting: "threads.pin_cores".into(),
-                message: format!(
-                    "cannot pin the main thread to core {core} (this machine has {} cores, or the affinity mask forbids it)",
-                    std::thread::available_parallelism().map_or(0, |n| n.get())
-                ),
-            });
+            out.refused.push(main_core_refused(core));
         }
     }
     // the second backbone thread pins itself when it starts; a core it cannot have is known now
-    if let Some(&core) = cfg.threads.pin_cores.get(1)
-        && cfg.threads.backbones == 2
-    {
-        let allowed = core_affinity::get_core_ids().unwrap_or_default();
-        if !allowed.iter().any(|c| c.id == core) {
-            out.refused.push(Refused {
-                setting: "threads.pin_cores".into(),
-                message: format!(
-                    "cannot pin the second backbone thread to core {core} (cores allowed here: {:?})",
-                    allowed.iter().map(|c| c.id).collect::<Vec<_>>()
-                ),
-            });
-        }
-    }
+    out.refused.extend(second_core_refused(cfg));
     if rt.on_failure == OnFailure::Stop
         && let Some(r) = out.refused.first()
     {

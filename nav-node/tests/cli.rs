@@ -216,11 +216,18 @@ fn a_refused_real_time_setting_stops_the_node_when_told_and_says_which_and_why()
         err.contains("rt.toml") && err.contains("threads.pin_cores") && err.contains("core 1000"),
         "{err}"
     );
-    // and `check` shows what is configured
-    let (ok, out, _) = check(&cfg);
-    assert!(ok);
+    // and `check` refuses it with the same message
+    let (ok, _, check_err) = check(&cfg);
+    assert!(!ok);
+    assert_eq!(last_line(&check_err), last_line(&err));
+    // with on_failure = "warn", run goes on and check says it would
+    let warn = dir.path().join("warn.toml");
+    std::fs::write(&warn, text.replace("on_failure = \"stop\"", "on_failure = \"warn\"")).unwrap();
+    let (ok, out, err) = check(&warn);
+    assert!(ok, "{err}");
     assert!(
-        out.contains("realtime   mlockall off") && out.contains("Stop"),
+        out.contains("warning    threads.pin_cores: cannot pin the main thread to core 1000")
+            && out.contains("run warns and goes on"),
         "{out}"
     );
     // the second backbone thread's core is checked before it starts too
@@ -234,6 +241,81 @@ fn a_refused_real_time_setting_stops_the_node_when_told_and_says_which_and_why()
         err.contains("second backbone thread") && err.contains("core 1000"),
         "{err}"
     );
+}
+
+fn last_line(s: &str) -> &str {
+    s.trim_end().lines().last().unwrap_or("")
+}
+
+#[test]
+fn check_refuses_what_run_refuses_with_the_same_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = default_config_anywhere();
+    let cases: [(&str, String, &[(&str, &str)], &str); 5] = [
+        (
+            "iox.toml",
+            base.replace("iox_config = \"\"", "iox_config = \"/nonexistent/iox.toml\""),
+            &[],
+            "services.iox_config: iceoryx2 config /nonexistent/iox.toml: no such file",
+        ),
+        (
+            "prefix.toml",
+            base.replace("iox_prefix = \"\"", "iox_prefix = \"a/b\""),
+            &[],
+            "services.iox_prefix: iceoryx2 prefix \"a/b\" is not a valid file name",
+        ),
+        (
+            "env.toml",
+            base.clone(),
+            &[("NAV_IOX_PREFIX", "x/y")],
+            "NAV_IOX_PREFIX: iceoryx2 prefix \"x/y\" is not a valid file name",
+        ),
+        (
+            "level.toml",
+            base.replace("level = \"info\"", "level = \"verbose\""),
+            &[],
+            "`logging.level` = \"verbose\" must be off, error, warn, info, debug or trace",
+        ),
+        (
+            "deadline.toml",
+            base.replace("deadline_ms = 20.0", "deadline_ms = 1e308"),
+            &[],
+            "`timing.deadline_ms` = 100000000000000000000",
+        ),
+    ];
+    for (name, text, env, needle) in cases {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        let out = |sub: &str| {
+            let mut c = Command::new(env!("CARGO_BIN_EXE_nav-node"));
+            c.args([sub, "--config"]).arg(&p);
+            // a private prefix, should run not refuse; not where the config's prefix is tested
+            if name != "prefix.toml" {
+                c.env("NAV_IOX_PREFIX", format!("nav_cli_same_{}-", std::process::id()));
+            }
+            for (k, v) in env {
+                c.env(k, v);
+            }
+            // a node that is not refused would serve for ever: bounded
+            let mut child = c
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            let start = std::time::Instant::now();
+            while child.try_wait().unwrap().is_none() && start.elapsed().as_secs() < 60 {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            let _ = child.kill();
+            let o = child.wait_with_output().unwrap();
+            (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+        };
+        let (check_code, check_err) = out("check");
+        let (run_code, run_err) = out("run");
+        assert_eq!((check_code, run_code), (Some(1), Some(1)), "{name}: {check_err} / {run_err}");
+        assert!(check_err.contains(name) && check_err.contains(needle), "{name}: {check_err}");
+        assert_eq!(last_line(&check_err), last_line(&run_err), "{name}");
+    }
 }
 
 #[test]

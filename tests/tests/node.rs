@@ -356,3 +356,27 @@ fn commands_reset_and_status_and_a_clean_shutdown_on_sigterm() {
     };
     assert!(code.success(), "nav-node exited with {code:?} on SIGTERM");
 }
+
+#[test]
+fn a_second_node_on_the_same_prefix_says_another_node_serves_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = Prefix::new("twice");
+    let cfg = config(dir.path(), "t.toml", &[]);
+    let _first = start_node(&cfg, prefix.as_str());
+    wait_ready(prefix.as_str(), Duration::from_secs(60));
+    let o = Command::new(workspace_bin("nav-node"))
+        .args(["run", "--config"])
+        .arg(&cfg)
+        .env("NAV_IOX_PREFIX", prefix.as_str())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("another nav-node serves this iceoryx2 prefix") && err.contains(prefix.as_str()),
+        "{err}"
+    );
+    // the first one still serves
+    let h = wait_ready(prefix.as_str(), Duration::from_secs(5));
+    assert_ne!(h.flags & NAV_HEALTH_FLAG_READY, 0);
+}

@@ -30,6 +30,20 @@ pub enum IpcError {
     /// The iceoryx2 configuration file is not a valid path.
     #[error("iceoryx2 config {0}: not a valid path")]
     ConfigPath(std::path::PathBuf),
+    /// The iceoryx2 configuration file does not exist.
+    #[error("iceoryx2 config {0}: no such file")]
+    ConfigMissing(std::path::PathBuf),
+    /// Another node already publishes on a service that has room for one publisher.
+    #[error(
+        "service `{service}` already has its publisher: another nav-node serves this iceoryx2 prefix{}; stop it, or give this node another prefix (services.iox_prefix or NAV_IOX_PREFIX)",
+        match .prefix { Some(p) => format!(" ({p:?})"), None => " (the default)".to_owned() }
+    )]
+    AlreadyServed {
+        /// Service name.
+        service: &'static str,
+        /// The prefix, `None` for iceoryx2's default.
+        prefix: Option<String>,
+    },
     /// The iceoryx2 configuration file could not be used.
     #[error("iceoryx2 config {path}: cannot use it")]
     ConfigFile {
@@ -126,9 +140,16 @@ impl IpcConfig {
         removed
     }
 
+    /// Checks the prefix and the configuration file (present, and read by iceoryx2) without
+    /// creating anything: what [`Self::node`] would refuse, refused now.
+    pub fn validate(&self) -> Result<(), IpcError> {
+        self.iceoryx2_config().map(drop)
+    }
+
     fn iceoryx2_config(&self) -> Result<Config, IpcError> {
         let mut config = match &self.config_file {
             None => Config::default(),
+            Some(path) if !path.is_file() => return Err(IpcError::ConfigMissing(path.clone())),
             Some(path) => {
                 let text = path.to_string_lossy();
                 let file = FilePath::new(text.as_bytes())

@@ -90,6 +90,12 @@ pub enum FrameFault {
         /// Largest value.
         max: u8,
     },
+    /// The header's intrinsics are not finite, or a focal length is not positive (camera
+    /// geometry: `NAV_REJECT_GEOMETRY`).
+    Intrinsics {
+        /// fx, fy, cx, cy as sent.
+        k: [f32; 4],
+    },
 }
 
 impl FrameFault {
@@ -97,7 +103,7 @@ impl FrameFault {
     pub fn reason(&self) -> u32 {
         match self {
             FrameFault::LayoutVersion { .. } => NAV_REJECT_LAYOUT_VERSION,
-            FrameFault::Geometry { .. } => NAV_REJECT_GEOMETRY,
+            FrameFault::Geometry { .. } | FrameFault::Intrinsics { .. } => NAV_REJECT_GEOMETRY,
             FrameFault::Payload { .. } => NAV_REJECT_PAYLOAD_SIZE,
             FrameFault::SeqRepeat { .. } => NAV_REJECT_SEQ_REPEAT,
             FrameFault::SeqRegression { .. } => NAV_REJECT_SEQ_REGRESSION,
@@ -158,6 +164,11 @@ impl std::fmt::Display for FrameFault {
             FrameFault::DepthEmpty { valid, needed } => write!(
                 f,
                 "only {valid} depth pixels valid, at least {needed} needed"
+            ),
+            FrameFault::Intrinsics { k } => write!(
+                f,
+                "intrinsics fx {} fy {} cx {} cy {}: not finite, or a focal length not positive",
+                k[0], k[1], k[2], k[3]
             ),
             FrameFault::ImageBlank { min, max } => {
                 write!(f, "rgb image is blank (all values in {min}..={max})")
@@ -264,6 +275,10 @@ pub fn check_header(h: &FrameHeader, payload_len: usize, geo: &Geometry) -> Resu
             got: b0,
         });
     }
+    let k = [h.fx, h.fy, h.cx, h.cy];
+    if !k.iter().all(|v| v.is_finite()) || h.fx <= 0.0 || h.fy <= 0.0 {
+        return Err(FrameFault::Intrinsics { k });
+    }
     Ok(())
 }
 
@@ -324,6 +339,13 @@ pub(crate) mod tests {
             check_header(&a, n, &GEO).unwrap_err().reason(),
             NAV_REJECT_PAYLOAD_SIZE
         );
+        for (k, bad) in [(0, f32::NAN), (1, f32::INFINITY), (2, f32::NAN), (0, 0.0), (1, -5.0)] {
+            let mut i = h;
+            *[&mut i.fx, &mut i.fy, &mut i.cx, &mut i.cy][k] = bad;
+            let e = check_header(&i, n, &GEO).unwrap_err();
+            assert_eq!(e.reason(), NAV_REJECT_GEOMETRY, "{e}");
+            assert!(e.to_string().starts_with("intrinsics fx"), "{e}");
+        }
     }
 
     proptest! {

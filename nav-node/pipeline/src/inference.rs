@@ -9,6 +9,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use tract_onnx::prelude::*;
+use tract_onnx::tract_hir::infer::Factoid;
 
 use crate::manifest::{FileSpec, Manifest};
 
@@ -91,6 +92,37 @@ impl Stage {
                     path: p,
                     message: format!("input {i} is `{onnx_name}`, the manifest says `{}`", t.name),
                 });
+            }
+            // the manifest's shape replaces the file's: they must agree where the file is
+            // concrete (a symbolic batch is fine), or the model would run on a shape it was
+            // not exported for
+            let fact = model.input_fact(i).map_err(err)?;
+            if !fact.shape.is_open() {
+                let declared: Vec<Option<i64>> = fact
+                    .shape
+                    .dims()
+                    .map(|d| d.concretize().and_then(|d| d.to_i64().ok()))
+                    .collect();
+                let agrees = declared.len() == t.shape.len()
+                    && declared
+                        .iter()
+                        .zip(&t.shape)
+                        .all(|(d, &m)| d.is_none_or(|d| d == m as i64));
+                if !agrees {
+                    let shown: Vec<String> = declared
+                        .iter()
+                        .map(|d| d.map_or_else(|| "?".to_owned(), |d| d.to_string()))
+                        .collect();
+                    return Err(ModelError::Interface {
+                        path: p,
+                        message: format!(
+                            "input `{}` is declared [{}] in the file, the manifest says {:?}",
+                            t.name,
+                            shown.join(", "),
+                            t.shape
+                        ),
+                    });
+                }
             }
             model = model
                 .with_input_fact(i, f32::fact(&t.shape).into())

@@ -72,3 +72,33 @@ fn a_tampered_model_file_is_refused_by_name() {
         .to_string();
     assert!(e.contains("rgb.onnx") && e.contains("not found"), "{e}");
 }
+
+#[test]
+fn a_manifest_shape_that_the_onnx_file_does_not_declare_is_refused() {
+    // the manifest's input shape replaces the file's when the model is loaded: a manifest edited
+    // (or generated) for another resolution must not run the file at a shape it was not made for
+    let m = manifest();
+    let dir = tempfile::tempdir().unwrap();
+    for f in m.files.values() {
+        std::fs::copy(m.resolve(&f.file), dir.path().join(&f.file)).unwrap();
+    }
+    if let Some(t) = &m.target {
+        std::fs::copy(m.resolve(&t.file), dir.path().join(&t.file)).unwrap();
+    }
+    let text = std::fs::read_to_string(&m.path)
+        .unwrap()
+        .replace("shape = [1, 3, 140, 202]", "shape = [1, 3, 140, 204]")
+        .replace("image = [281, 405]", "image = [281, 409]");
+    std::fs::write(dir.path().join("manifest.toml"), text).unwrap();
+    let edited = Manifest::load(&dir.path().join("manifest.toml")).unwrap();
+    let e = nav_pipeline::inference::Stage::load("rgb", &edited, &edited.files["rgb"])
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        e.contains("rgb.onnx") && e.contains("declared [1, 3, 140, 202]") && e.contains("204"),
+        "{e}"
+    );
+    // the committed manifest agrees with its files
+    nav_pipeline::inference::Stage::load("rgb", &m, &m.files["rgb"]).unwrap();
+}

@@ -6,7 +6,9 @@ use std::path::Path;
 use nav_msgs::FrameHeader;
 use nav_recording::Recording;
 use nav_recording::camera::{CameraModel, DEFAULT_HFOV_DEG};
-use nav_recording::source::{FrameSource, RecordingSource, SyntheticSource, next_owned_frame};
+use nav_recording::source::{
+    FrameSource, RecordingSource, SourceError, SyntheticSource, next_owned_frame,
+};
 
 use crate::config::Config;
 
@@ -103,7 +105,11 @@ fn collect(
     let mut frames = Vec::with_capacity(n);
     while frames.len() < n {
         match next_owned_frame(source) {
-            Some(f) => frames.push(f.map_err(|e| anyhow::anyhow!("{what}: {e}"))?),
+            // a recording's errors name the file already: said once
+            Some(f) => frames.push(f.map_err(|e| match e {
+                SourceError::Recording(e) => anyhow::Error::new(e),
+                e => anyhow::anyhow!("{what}: {e}"),
+            })?),
             None => break,
         }
     }

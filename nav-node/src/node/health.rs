@@ -79,6 +79,7 @@ impl Counters {
             Some(
                 FrameFault::LayoutVersion { .. }
                 | FrameFault::Geometry { .. }
+                | FrameFault::Intrinsics { .. }
                 | FrameFault::Payload { .. },
             ) => return,
             Some(FrameFault::SeqRegression { .. }) => {}

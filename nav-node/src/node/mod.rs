@@ -12,7 +12,7 @@ use nav_pipeline::Pipeline;
 use nav_pipeline::inference::ModelError;
 
 pub use health::{Counters, RateLimited};
-pub use ports::{ipc_config, run};
+pub use ports::{checked_ipc_config, ipc_config, run};
 
 use crate::config::Config;
 use crate::sys::monotonic_ns;

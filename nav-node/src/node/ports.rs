@@ -66,6 +66,23 @@ pub fn ipc_config(cfg: &Config) -> IpcConfig {
     }
 }
 
+/// [`ipc_config`], checked (`run` and `check` both refuse what iceoryx2 would): the error
+/// names the setting it came from, the environment variable or the config key.
+pub fn checked_ipc_config(cfg: &Config) -> anyhow::Result<IpcConfig> {
+    let ipc = ipc_config(cfg);
+    ipc.validate().map_err(|e| {
+        let from_env = |var: &str| std::env::var(var).is_ok_and(|v| !v.is_empty());
+        let source = match &e {
+            nav_ipc::IpcError::Prefix(_) if from_env("NAV_IOX_PREFIX") => "NAV_IOX_PREFIX",
+            nav_ipc::IpcError::Prefix(_) => "services.iox_prefix",
+            _ if from_env("NAV_IOX_CONFIG") => "NAV_IOX_CONFIG",
+            _ => "services.iox_config",
+        };
+        anyhow::Error::new(e).context(format!("config {}: {source}", cfg.path.display()))
+    })?;
+    Ok(ipc)
+}
+
 type Frames = iceoryx2::port::subscriber::Subscriber<nav_ipc::Ipc, [u8], FrameHeader>;
 type Server = iceoryx2::port::server::Server<nav_ipc::Ipc, CommandRequest, (), CommandResponse, ()>;
 
@@ -82,13 +99,21 @@ struct Ports {
 }
 
 impl Ports {
-    fn open(node: &Node<nav_ipc::Ipc>) -> Result<Self, IpcError> {
+    fn open(node: &Node<nav_ipc::Ipc>, prefix: Option<&str>) -> Result<Self, IpcError> {
         let frames = nav_ipc::frames(node)?
             .subscriber_builder()
             .buffer_size(NAV_FRAMES_SUBSCRIBER_BUFFER)
             .create()
             .map_err(nav_ipc::port_err(NAV_FRAMES_SERVICE, "subscriber"))?;
-        let pose = nav_ipc::pose(node)?
+        let pose_service = nav_ipc::pose(node)?;
+        // one node per prefix: the pose service has room for one publisher
+        if pose_service.dynamic_config().number_of_publishers() > 0 {
+            return Err(IpcError::AlreadyServed {
+                service: NAV_POSE_SERVICE,
+                prefix: prefix.map(str::to_owned),
+            });
+        }
+        let pose = pose_service
             .publisher_builder()
             .create()
             .map_err(nav_ipc::port_err(NAV_POSE_SERVICE, "publisher"))?;
@@ -186,7 +211,7 @@ impl Ports {
 pub fn run(cfg: &Config, pipeline: Pipeline) -> Result<(), NodeError> {
     let ipc = ipc_config(cfg);
     let node = ipc.node("nav-node")?;
-    let ports = Ports::open(&node)?;
+    let ports = Ports::open(&node, ipc.prefix.as_deref())?;
     let waitset = WaitSetBuilder::new()
         .create::<nav_ipc::Ipc>()
         .map_err(|e| waitset_err("create")(e.into()))?;
