@@ -13,4 +13,7 @@ export NAV_PYTHON="$PWD/$venv/bin/python"
 export NAV_REQUIRE_PYTHON=1
 # `nav-node/histogram` so that the bench's plot is tested too (flight builds leave it out)
 cargo test --workspace --release --features nav-node/histogram "$@"
+# the pipeline, the recording reader and the node again with overflow checks and debug
+# assertions in the workspace's code (profile `checked`): what would wrap silently panics here
+cargo test --profile checked -p nav-pipeline -p nav-recording -p nav-node "$@"
 "$NAV_PYTHON" models/check_flight.py
