@@ -364,16 +364,27 @@ mod tests {
             let t = default_text().replace("level = \"info\"", &format!("level = {l:?}"));
             Config::parse(&t, p).map(drop).map_err(|e| e.to_string())
         };
-        for good in ["info", "DEBUG", "warn,nav_pipeline=debug", "nav_node=trace,off"] {
+        for good in [
+            "info",
+            "DEBUG",
+            "warn,nav_pipeline=debug",
+            "nav_node=trace,off",
+        ] {
             assert_eq!(level(good), Ok(()), "{good}");
         }
         for bad in ["verbose", "", "info,", "nav_node", "nav_node=loud", "=info"] {
             let e = level(bad).unwrap_err();
-            assert!(e.contains("`logging.level`") && e.contains("must be off, error"), "{bad}: {e}");
+            assert!(
+                e.contains("`logging.level`") && e.contains("must be off, error"),
+                "{bad}: {e}"
+            );
         }
         let t = default_text().replace("deadline_ms = 20.0", "deadline_ms = 1e308");
         let e = Config::parse(&t, p).unwrap_err().to_string();
-        assert!(e.contains("`timing.deadline_ms`") && e.contains("at most 60000"), "{e}");
+        assert!(
+            e.contains("`timing.deadline_ms`") && e.contains("at most 60000"),
+            "{e}"
+        );
         let t = default_text().replace("health_period_ms = 1000.0", "health_period_ms = inf");
         let e = Config::parse(&t, p).unwrap_err().to_string();
         assert!(e.contains("`timing.health_period_ms` = inf"), "{e}");

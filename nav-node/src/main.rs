@@ -17,6 +17,9 @@ use nav_pipeline::manifest::Manifest;
 
 use crate::config::{Config, LogFormat};
 
+#[global_allocator]
+static ALLOC: sys::CountingAlloc = sys::CountingAlloc;
+
 mod bench;
 mod check;
 mod config;

@@ -195,6 +195,89 @@ impl FrameSource for RecordingSource<'_> {
     }
 }
 
+/// A recording played `passes` times in a row, for soaks and long lockstep runs: `seq`
+/// continues across passes, and each pass's times follow the last pass's by the recording's
+/// last frame interval, so the stream never goes back in time.
+pub struct LoopedSource<'a> {
+    recording: &'a Recording,
+    passes: u64,
+    pass: u64,
+    iter: FrameIter<'a>,
+    frames: u64,
+    /// Added to the recording's times in this pass.
+    offset_ns: u64,
+    /// First frame's time to one past the last (the span plus one interval), ns.
+    period_ns: u64,
+}
+
+impl<'a> LoopedSource<'a> {
+    /// `recording`, `passes` times (reads it through once to learn its span).
+    pub fn new(recording: &'a Recording, passes: u64) -> Result<Self, RecordingError> {
+        let mut times = (None, 0u64, 0u64);
+        for f in recording.frames()? {
+            let t = f?.t_ns;
+            times = (times.0.or(Some(t)), times.2, t);
+        }
+        let (first, before_last, last) = times;
+        let first = first.unwrap_or(0);
+        let step = if recording.frame_count() > 1 {
+            last.saturating_sub(before_last).max(1)
+        } else {
+            100_000_000
+        };
+        Ok(Self {
+            recording,
+            passes,
+            pass: 0,
+            iter: recording.frames()?,
+            frames: recording.frame_count(),
+            offset_ns: 0,
+            period_ns: last.saturating_sub(first).saturating_add(step),
+        })
+    }
+}
+
+impl FrameSource for LoopedSource<'_> {
+    fn camera(&self) -> CameraModel {
+        *self.recording.camera()
+    }
+
+    fn len(&self) -> u64 {
+        self.frames.saturating_mul(self.passes)
+    }
+
+    fn write_next(
+        &mut self,
+        rgb: &mut PlaneBuf<'_>,
+        depth_le: &mut PlaneBuf<'_>,
+    ) -> Option<Result<FrameStamp, SourceError>> {
+        let f = match self.iter.next() {
+            Some(f) => f,
+            None => {
+                self.pass += 1;
+                if self.pass >= self.passes {
+                    return None;
+                }
+                self.offset_ns = self.offset_ns.saturating_add(self.period_ns);
+                self.iter = match self.recording.frames() {
+                    Ok(i) => i,
+                    Err(e) => return Some(Err(e.into())),
+                };
+                self.iter.next()?
+            }
+        };
+        let (pass, frames, offset) = (self.pass, self.frames, self.offset_ns);
+        Some(f.map_err(SourceError::from).map(|f| {
+            rgb.push(f.rgb);
+            depth_le.push(f.depth_le);
+            FrameStamp {
+                seq: pass * frames + f.index,
+                t_ns: f.t_ns.saturating_add(offset),
+            }
+        }))
+    }
+}
+
 /// Synthetic frames of a camera's geometry, 10 Hz: a texture that moves with the frame number
 /// and a plate of depth at 2 m over the middle half of the map. For latency and allocation
 /// measurements, which do not depend on what the image shows.

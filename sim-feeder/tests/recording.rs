@@ -218,7 +218,12 @@ fn a_flipped_byte_or_a_forged_chunk_length_is_found_by_replay_and_by_verify() {
     let path = dir.path().join("flipped.mcap");
     std::fs::write(&path, &flipped).unwrap();
     let rec = Recording::open(&path).unwrap();
-    let e = rec.frames().unwrap().find_map(|f| f.err()).unwrap().to_string();
+    let e = rec
+        .frames()
+        .unwrap()
+        .find_map(|f| f.err())
+        .unwrap()
+        .to_string();
     assert!(
         e.contains("flipped.mcap") && e.contains("CRC mismatch") && e.contains(&chunk.to_string()),
         "{e}"
@@ -241,8 +246,16 @@ fn a_flipped_byte_or_a_forged_chunk_length_is_found_by_replay_and_by_verify() {
     let path = dir.path().join("forged.mcap");
     std::fs::write(&path, &forged).unwrap();
     let rec = Recording::open(&path).unwrap();
-    let e = rec.frames().unwrap().find_map(|f| f.err()).unwrap().to_string();
-    assert!(e.contains("forged.mcap") && e.contains("past the end of the file"), "{e}");
+    let e = rec
+        .frames()
+        .unwrap()
+        .find_map(|f| f.err())
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("forged.mcap") && e.contains("past the end of the file"),
+        "{e}"
+    );
     assert!(rec.verify_integrity().is_err());
 
     // a directory, and a truncated file, say what they are
@@ -253,4 +266,24 @@ fn a_flipped_byte_or_a_forged_chunk_length_is_found_by_replay_and_by_verify() {
     let e = Recording::open(&cut).unwrap_err().to_string();
     let at = (bytes.len() - 100).to_string();
     assert!(e.contains("truncated at") && e.contains(&at), "{e}");
+}
+
+#[test]
+fn a_looped_recording_continues_seq_and_time_across_passes() {
+    use sim_feeder::recording::source::{FrameSource, LoopedSource, next_owned_frame};
+    let dir = tempfile::tempdir().unwrap();
+    let r = run(ScenarioKind::Approach, 3);
+    let rec = Recording::open(&render(&r, &dir.path().join("l.mcap"), 1)).unwrap();
+    let mut source = LoopedSource::new(&rec, 3).unwrap();
+    assert_eq!(source.len(), 9);
+    let frames: Vec<_> =
+        std::iter::from_fn(|| next_owned_frame(&mut source).map(Result::unwrap)).collect();
+    let seqs: Vec<u64> = frames.iter().map(|f| f.0.seq).collect();
+    let times: Vec<u64> = frames.iter().map(|f| f.0.t_ns).collect();
+    assert_eq!(seqs, (0..9).collect::<Vec<_>>());
+    // 10 Hz: the next pass starts one interval after the last frame
+    assert_eq!(&times[..4], &[0, 100_000_000, 200_000_000, 300_000_000]);
+    assert_eq!(times[8], 800_000_000);
+    // the same pixels each pass
+    assert!(frames[0].1 == frames[3].1 && frames[2].1 == frames[8].1);
 }

@@ -373,10 +373,76 @@ fn a_second_node_on_the_same_prefix_says_another_node_serves_it() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("another nav-node serves this iceoryx2 prefix") && err.contains(prefix.as_str()),
+        err.contains("another nav-node serves this iceoryx2 prefix")
+            && err.contains(prefix.as_str()),
         "{err}"
     );
     // the first one still serves
     let h = wait_ready(prefix.as_str(), Duration::from_secs(5));
     assert_ne!(h.flags & NAV_HEALTH_FLAG_READY, 0);
+}
+
+/// 10^5 frames in lockstep through the real node, none lost: every frame answered by exactly
+/// one pose, in order. A long run (about 10 minutes on two cores), behind an explicit flag:
+/// `cargo test --release -p nav-e2e --test node -- --ignored` (NAV_LOCKSTEP_FRAMES=N for
+/// another length).
+#[test]
+#[ignore]
+fn a_long_lockstep_run_loses_no_frame() {
+    let frames: u64 = std::env::var("NAV_LOCKSTEP_FRAMES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(100_000);
+    let dir = tempfile::tempdir().unwrap();
+    let rec = recording(dir.path(), 100);
+    let prefix = Prefix::new("long");
+    let cfg = config(
+        dir.path(),
+        "long.toml",
+        &[("pacing = \"realtime\"", "pacing = \"lockstep\"")],
+    );
+    let _node = start_node(&cfg, prefix.as_str());
+    wait_ready(prefix.as_str(), Duration::from_secs(60));
+    let c = Collector::start(prefix.as_str());
+    let start = Instant::now();
+    let out = Command::new(workspace_bin("sim-feeder"))
+        .args(["--quiet", "replay"])
+        .arg(&rec)
+        .args(["--pace", "lockstep", "--json", "--pose-timeout-s", "20"])
+        .args(["--loop", &frames.div_ceil(100).to_string()])
+        .args([
+            "--frames",
+            &frames.to_string(),
+            "--iox-prefix",
+            prefix.as_str(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let poses = c.finish();
+    let seqs: Vec<u64> = poses.iter().map(|p| p.seq).collect();
+    eprintln!(
+        "{frames} lockstep frames in {:.0} s: {} poses, round trip {}",
+        start.elapsed().as_secs_f64(),
+        poses.len(),
+        summary["round_trip_us"]
+    );
+    assert_eq!(summary["frames"], frames);
+    assert_eq!(
+        seqs.len() as u64,
+        frames,
+        "lost {}",
+        frames as i64 - seqs.len() as i64
+    );
+    assert!(
+        seqs.iter().copied().eq(0..frames),
+        "poses out of order or repeated"
+    );
+    let h = wait_ready(prefix.as_str(), Duration::from_secs(5));
+    assert_eq!((h.frames_in, h.poses_out), (frames, frames), "{h:?}");
 }

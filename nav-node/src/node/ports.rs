@@ -226,6 +226,10 @@ pub fn run(cfg: &Config, pipeline: Pipeline) -> Result<(), NodeError> {
     let poll = health_period.min(Duration::from_millis(100));
     let mut task = NodeTask::new(cfg, pipeline);
     let mut next_health = Instant::now();
+    let allocations_at_ready = crate::sys::allocations();
+    // a line every REPORT_EVERY frames: what a soak reads to see memory stay flat
+    const REPORT_EVERY: u64 = 1000;
+    let mut next_report = REPORT_EVERY;
     tracing::info!(
         pacing = ?cfg.timing.pacing,
         prefix = ipc.prefix.as_deref().unwrap_or("(iceoryx2 default)"),
@@ -245,6 +249,17 @@ pub fn run(cfg: &Config, pipeline: Pipeline) -> Result<(), NodeError> {
         let _ = ports.command_listener.try_wait(|_| {});
         ports.serve_frames(&mut task, cfg.timing.pacing)?;
         ports.serve_commands(&mut task);
+        let c = task.counters();
+        if c.frames_in >= next_report {
+            tracing::info!(
+                frames_in = c.frames_in,
+                deadline_misses = c.deadline_misses,
+                allocations_while_serving = crate::sys::allocations() - allocations_at_ready,
+                peak_rss_kib = crate::sys::peak_rss_kib(),
+                "nav-node serving"
+            );
+            next_report = c.frames_in - c.frames_in % REPORT_EVERY + REPORT_EVERY;
+        }
         let now = Instant::now();
         if now >= next_health {
             ports.publish_health(task.on_health())?;
@@ -254,10 +269,16 @@ pub fn run(cfg: &Config, pipeline: Pipeline) -> Result<(), NodeError> {
         }
     }
     let c = task.counters();
+    // what a soak reads: the counts, and the heap allocations made while serving
+    let allocations = crate::sys::allocations() - allocations_at_ready;
     tracing::info!(
         frames_in = c.frames_in,
         poses_out = c.poses_out,
         rejected = c.frames_rejected,
+        deadline_misses = c.deadline_misses,
+        skipped_frames = c.skipped_frames,
+        allocations_while_serving = allocations,
+        peak_rss_kib = crate::sys::peak_rss_kib(),
         "nav-node stopping on signal"
     );
     Ok(())

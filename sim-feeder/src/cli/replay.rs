@@ -7,7 +7,7 @@ use std::time::Duration;
 use clap::Args;
 use sim_feeder::recording::Recording;
 use sim_feeder::replay::{
-    DEFAULT_MAX_GAP, Pace, RecordingSource, ReplayOptions, ReplaySummary, replay,
+    DEFAULT_MAX_GAP, LoopedSource, Pace, RecordingSource, ReplayOptions, ReplaySummary, replay,
 };
 use sim_feeder::score::Percentiles;
 
@@ -29,6 +29,9 @@ pub(super) struct ReplayArgs {
     /// Realtime: refuse a frame due more than this many seconds after the one before.
     #[arg(long, default_value_t = DEFAULT_MAX_GAP.as_secs_f64())]
     max_gap_s: f64,
+    /// Play the recording this many times in a row (seq and time continue: soaks, long runs).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    r#loop: u64,
     /// Replay only the first N frames.
     #[arg(long)]
     frames: Option<u64>,
@@ -41,7 +44,15 @@ pub(super) struct ReplayArgs {
 
 pub(super) fn run(a: ReplayArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     let rec = Recording::open(&a.recording)?;
-    let mut source = RecordingSource::new(&rec)?;
+    let mut looped;
+    let mut single;
+    let source: &mut dyn sim_feeder::recording::source::FrameSource = if a.r#loop > 1 {
+        looped = LoopedSource::new(&rec, a.r#loop)?;
+        &mut looped
+    } else {
+        single = RecordingSource::new(&rec)?;
+        &mut single
+    };
     let opts = ReplayOptions {
         pace: a.pace,
         ipc: a.ipc.config(),
@@ -53,11 +64,11 @@ pub(super) fn run(a: ReplayArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         quiet,
     };
     // the errors name the recording, the frame or the service themselves
-    let s = replay(&mut source, &opts)?;
+    let s = replay(source, &opts)?;
     if a.json {
         println!("{}", serde_json::to_string(&s)?);
     } else {
-        println!("{}", summary_line(&s, rec.frame_count()));
+        println!("{}", summary_line(&s, rec.frame_count() * a.r#loop));
     }
     Ok(if s.interrupted {
         ExitCode::from(130)
