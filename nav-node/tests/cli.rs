@@ -222,7 +222,11 @@ fn a_refused_real_time_setting_stops_the_node_when_told_and_says_which_and_why()
     assert_eq!(last_line(&check_err), last_line(&err));
     // with on_failure = "warn", run goes on and check says it would
     let warn = dir.path().join("warn.toml");
-    std::fs::write(&warn, text.replace("on_failure = \"stop\"", "on_failure = \"warn\"")).unwrap();
+    std::fs::write(
+        &warn,
+        text.replace("on_failure = \"stop\"", "on_failure = \"warn\""),
+    )
+    .unwrap();
     let (ok, out, err) = check(&warn);
     assert!(ok, "{err}");
     assert!(
@@ -251,10 +255,15 @@ fn last_line(s: &str) -> &str {
 fn check_refuses_what_run_refuses_with_the_same_message() {
     let dir = tempfile::tempdir().unwrap();
     let base = default_config_anywhere();
-    let cases: [(&str, String, &[(&str, &str)], &str); 5] = [
+    // (config file, its text, environment, what both commands say)
+    type Case<'a> = (&'a str, String, &'a [(&'a str, &'a str)], &'a str);
+    let cases: [Case; 5] = [
         (
             "iox.toml",
-            base.replace("iox_config = \"\"", "iox_config = \"/nonexistent/iox.toml\""),
+            base.replace(
+                "iox_config = \"\"",
+                "iox_config = \"/nonexistent/iox.toml\"",
+            ),
             &[],
             "services.iox_config: iceoryx2 config /nonexistent/iox.toml: no such file",
         ),
@@ -291,7 +300,10 @@ fn check_refuses_what_run_refuses_with_the_same_message() {
             c.args([sub, "--config"]).arg(&p);
             // a private prefix, should run not refuse; not where the config's prefix is tested
             if name != "prefix.toml" {
-                c.env("NAV_IOX_PREFIX", format!("nav_cli_same_{}-", std::process::id()));
+                c.env(
+                    "NAV_IOX_PREFIX",
+                    format!("nav_cli_same_{}-", std::process::id()),
+                );
             }
             for (k, v) in env {
                 c.env(k, v);
@@ -308,12 +320,22 @@ fn check_refuses_what_run_refuses_with_the_same_message() {
             }
             let _ = child.kill();
             let o = child.wait_with_output().unwrap();
-            (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+            (
+                o.status.code(),
+                String::from_utf8_lossy(&o.stderr).into_owned(),
+            )
         };
         let (check_code, check_err) = out("check");
         let (run_code, run_err) = out("run");
-        assert_eq!((check_code, run_code), (Some(1), Some(1)), "{name}: {check_err} / {run_err}");
-        assert!(check_err.contains(name) && check_err.contains(needle), "{name}: {check_err}");
+        assert_eq!(
+            (check_code, run_code),
+            (Some(1), Some(1)),
+            "{name}: {check_err} / {run_err}"
+        );
+        assert!(
+            check_err.contains(name) && check_err.contains(needle),
+            "{name}: {check_err}"
+        );
         assert_eq!(last_line(&check_err), last_line(&run_err), "{name}");
     }
 }

@@ -108,9 +108,8 @@ impl<'a> MessageScan<'a> {
                 let header = self.take(8 + 8 + 8, "chunk header")?;
                 let uncompressed_size =
                     u64::from_le_bytes(header[16..24].try_into().expect("8 bytes"));
-                let stored_crc = u32::from_le_bytes(
-                    self.take(4, "chunk CRC")?.try_into().expect("4 bytes"),
-                );
+                let stored_crc =
+                    u32::from_le_bytes(self.take(4, "chunk CRC")?.try_into().expect("4 bytes"));
                 let clen = u32::from_le_bytes(
                     self.take(4, "chunk compression")?
                         .try_into()

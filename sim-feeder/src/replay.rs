@@ -14,7 +14,7 @@
 use std::mem::MaybeUninit;
 use std::time::{Duration, Instant};
 
-pub use nav_recording::source::RecordingSource;
+pub use nav_recording::source::{LoopedSource, RecordingSource};
 
 use iceoryx2::port::BackpressureAction;
 use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
@@ -194,6 +194,11 @@ pub(crate) trait ReplayHooks {
     fn check_peer(&mut self) -> Result<(), String> {
         Ok(())
     }
+    /// Called after each send; `Ok(false)`: no answer is to be waited for (the harness killed
+    /// the node after it), an error ends the replay with it.
+    fn after_send(&mut self, _stamp: FrameStamp) -> Result<bool, String> {
+        Ok(true)
+    }
 }
 
 /// No hooks.
@@ -243,7 +248,13 @@ pub(crate) fn replay_with(
         // a failed notify only costs the node a wake-up; frames are still in its buffer
         let _ = ports.notifier.notify();
         progress.inc(1);
-        if let Some((sub, listener)) = &ports.lockstep {
+        let answer_expected = hooks
+            .after_send(stamp)
+            .map_err(|message| ReplayError::Peer {
+                seq: stamp.seq,
+                message,
+            })?;
+        if let Some((sub, listener)) = ports.lockstep.as_ref().filter(|_| answer_expected) {
             match wait_for_pose(&ports.node, sub, listener, stamp, opts.pose_timeout, hooks)? {
                 true => tally.round_trip.push(sent_at.elapsed().as_secs_f64() * 1e6),
                 false => {

@@ -276,12 +276,14 @@ pub fn check_time_order(
     // compared as the frames will carry them: two rows within half a nanosecond would make two
     // frames at the same time
     match previous {
-        Some(p) if seconds_to_ns(t_s) <= seconds_to_ns(p) => Err(TrajectoryError::TimeNotIncreasing {
-            path: path.to_owned(),
-            line,
-            t_s,
-            previous: p,
-        }),
+        Some(p) if seconds_to_ns(t_s) <= seconds_to_ns(p) => {
+            Err(TrajectoryError::TimeNotIncreasing {
+                path: path.to_owned(),
+                line,
+                t_s,
+                previous: p,
+            })
+        }
         _ => Ok(()),
     }
 }

@@ -467,7 +467,7 @@ fn an_interrupted_render_leaves_neither_the_file_nor_its_partial() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("long.mcap");
     let partial = dir.path().join("long.mcap.partial");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sim-feeder"))
+    let child = Command::new(env!("CARGO_BIN_EXE_sim-feeder"))
         .args(["--quiet", "render", "--scenario", "tumble", "--seed", "1"])
         .args(["--frames", "100000", "--threads", "1", "--out"])
         .arg(&out)
@@ -485,6 +485,9 @@ fn an_interrupted_render_leaves_neither_the_file_nor_its_partial() {
     let o = child.wait_with_output().unwrap();
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(130), "{err}");
-    assert!(err.contains("interrupted after") && err.contains("long.mcap"), "{err}");
+    assert!(
+        err.contains("interrupted after") && err.contains("long.mcap"),
+        "{err}"
+    );
     assert!(!out.exists() && !partial.exists());
 }

@@ -258,7 +258,7 @@ fn leftovers(pid: u32) -> Vec<String> {
 fn an_interrupted_run_exits_130_says_how_far_it_got_and_leaves_no_shared_memory() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let mut child = Command::new(workspace_bin("sim-feeder"))
+    let child = Command::new(workspace_bin("sim-feeder"))
         .current_dir(repo())
         .args(["--quiet", "hil", "--out"])
         .arg(&out)
@@ -274,7 +274,11 @@ fn an_interrupted_run_exits_130_says_how_far_it_got_and_leaves_no_shared_memory(
         .args(["--timeout-s", "120"])
         .output()
         .unwrap();
-    assert!(probe.status.success(), "{}", String::from_utf8_lossy(&probe.stdout));
+    assert!(
+        probe.status.success(),
+        "{}",
+        String::from_utf8_lossy(&probe.stdout)
+    );
     // SAFETY: kill(2) on our own child's pid
     assert_eq!(unsafe { libc::kill(pid as i32, libc::SIGINT) }, 0);
     let o = child.wait_with_output().unwrap();
@@ -290,7 +294,10 @@ fn an_interrupted_run_exits_130_says_how_far_it_got_and_leaves_no_shared_memory(
         before.rsplit(' ').next().unwrap().parse().unwrap()
     };
     let (sent, answered) = (n(" frames sent"), n(" answered"));
-    assert!(sent >= 30 && answered <= sent && answered + 1 >= sent, "{said}");
+    assert!(
+        sent >= 30 && answered <= sent && answered + 1 >= sent,
+        "{said}"
+    );
     let csv = std::fs::read_to_string(out.join("poses.csv")).unwrap();
     assert_eq!(csv.lines().count() as u64 - 1, answered, "{said}");
     assert!(leftovers(pid).is_empty(), "{:?}", leftovers(pid));
@@ -378,4 +385,72 @@ fn attached_to_a_running_node_two_runs_in_a_row_each_start_afresh() {
         // a reset before each run: the second run's seq 0 is not a sequence regression
         assert_eq!(m["rejects"], 0, "run {k}: {m}");
     }
+}
+
+#[test]
+fn the_fault_campaign_passes_and_accounts_for_every_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("faults");
+    let o = hil(&out, &["--campaign", "deploy/campaigns/faults.toml"]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for run in ["approach-51", "tumble-51", "retreat-51"] {
+        let f: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(run).join("faults.json")).unwrap(),
+        )
+        .unwrap();
+        // 150 frames, 9 not sent, one sent twice, one lost to the restart
+        assert_eq!(
+            (f["frames"].as_u64(), f["sent"].as_u64()),
+            (Some(150), Some(142)),
+            "{f}"
+        );
+        assert_eq!(f["answered"], 141, "{f}");
+        assert_eq!(f["lost"], serde_json::json!([110]), "{f}");
+        assert_eq!(f["dropped"].as_array().unwrap().len(), 9, "{f}");
+        for k in ["answer_mismatches", "wrong_rejections", "health_mismatches"] {
+            assert_eq!(f[k], serde_json::json!([]), "{run} {k}: {f}");
+        }
+        let rec = f["recovery_frames"].as_array().unwrap();
+        assert_eq!(rec.len(), 6);
+        assert!(
+            rec.iter().all(|r| r.as_u64().is_some_and(|r| r <= 20)),
+            "{f}"
+        );
+        // the node was started twice, and its log says so
+        let log = std::fs::read_to_string(out.join(run).join("nav-node.log")).unwrap();
+        assert_eq!(log.matches("nav-node ready").count(), 2, "{log}");
+    }
+    // a recovery bound no node can meet fails the run by criterion (exit 2), saying which
+    let plan = dir.path().join("strict.toml");
+    std::fs::write(
+        &plan,
+        "recover_within = 0\n[[fault]]\nkind = \"gap\"\nat = 10\ncount = 5\n",
+    )
+    .unwrap();
+    let o = hil(
+        &dir.path().join("strict"),
+        &["--scenario", "approach", "--seed", "52", "--frames", "40"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let o = hil(
+        &dir.path().join("strict"),
+        &[
+            "--scenario",
+            "approach",
+            "--seed",
+            "52",
+            "--frames",
+            "40",
+            "--faults",
+            plan.to_str().unwrap(),
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(2), "{stdout}");
+    assert!(stdout.contains("fault_recovery_frames"), "{stdout}");
 }

@@ -218,7 +218,9 @@ fn a_realtime_replay_refuses_a_time_jump_instead_of_waiting_for_it() {
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("frame seq 2") && err.contains("due 30.000 s after") && err.contains("10.000 s"),
+        err.contains("frame seq 2")
+            && err.contains("due 30.000 s after")
+            && err.contains("10.000 s"),
         "{err}"
     );
     assert!(start.elapsed().as_secs() < 10, "it waited for the gap");

@@ -407,7 +407,10 @@ mod tests {
         }
         assert!(IpcConfig::with_prefix("bad/prefix").node("x").is_err());
         drop((a, b));
-        assert!(cfg.remove_leftovers() >= 1, "the management segment is left");
+        assert!(
+            cfg.remove_leftovers() >= 1,
+            "the management segment is left"
+        );
         let left: Vec<_> = std::fs::read_dir("/dev/shm")
             .into_iter()
             .flatten()

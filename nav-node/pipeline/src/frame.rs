@@ -339,7 +339,13 @@ pub(crate) mod tests {
             check_header(&a, n, &GEO).unwrap_err().reason(),
             NAV_REJECT_PAYLOAD_SIZE
         );
-        for (k, bad) in [(0, f32::NAN), (1, f32::INFINITY), (2, f32::NAN), (0, 0.0), (1, -5.0)] {
+        for (k, bad) in [
+            (0, f32::NAN),
+            (1, f32::INFINITY),
+            (2, f32::NAN),
+            (0, 0.0),
+            (1, -5.0),
+        ] {
             let mut i = h;
             *[&mut i.fx, &mut i.fy, &mut i.cx, &mut i.cy][k] = bad;
             let e = check_header(&i, n, &GEO).unwrap_err();

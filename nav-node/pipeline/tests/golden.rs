@@ -92,8 +92,8 @@ fn a_manifest_shape_that_the_onnx_file_does_not_declare_is_refused() {
     std::fs::write(dir.path().join("manifest.toml"), text).unwrap();
     let edited = Manifest::load(&dir.path().join("manifest.toml")).unwrap();
     let e = nav_pipeline::inference::Stage::load("rgb", &edited, &edited.files["rgb"])
-        .err()
-        .expect("refused")
+        .map(drop)
+        .expect_err("refused")
         .to_string();
     assert!(
         e.contains("rgb.onnx") && e.contains("declared [1, 3, 140, 202]") && e.contains("204"),

@@ -9,8 +9,8 @@ use std::time::Duration;
 use anyhow::bail;
 use clap::Args;
 use sim_feeder::hil::{
-    CampaignFile, Criteria, HilOutcome, HilRun, HilSettings, HilSource, NodeLaunch, campaign_runs,
-    run_hil, run_name, summary_table,
+    CampaignFile, Criteria, FaultPlan, HilOutcome, HilRun, HilSettings, HilSource, NodeLaunch,
+    campaign_runs, run_hil, run_name, summary_table,
 };
 use sim_feeder::run::{BackgroundChoice, PoseSource, SceneOptions};
 use sim_feeder::scenario::{DEFAULT_RATE_HZ, ScenarioKind};
@@ -135,6 +135,10 @@ pub(super) struct HilArgs {
     /// Render threads.
     #[arg(long, default_value_t = default_threads())]
     threads: usize,
+    /// Fault plan (TOML: drops, gaps, corrupt and duplicated frames, time jumps, node restarts)
+    /// injected into every run and checked; overrides a campaign's `[faults]`.
+    #[arg(long)]
+    faults: Option<PathBuf>,
     #[command(flatten)]
     ipc: IpcArgs,
 }
@@ -146,7 +150,11 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         Some(p) => Criteria::load(p)?,
     };
     let node = node_launch(&a)?;
-    let (runs, criteria) = runs(&a, &from_file, &flags)?;
+    let (runs, criteria, campaign_faults) = runs(&a, &from_file, &flags)?;
+    let faults = match &a.faults {
+        Some(p) => Some(FaultPlan::load(p)?),
+        None => campaign_faults,
+    };
     let settings = HilSettings {
         node,
         ipc: a.ipc.config(),
@@ -156,6 +164,7 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         pose_timeout: Duration::from_secs_f64(a.pose_timeout_s.max(0.1)),
         quiet,
         threads: a.threads,
+        faults,
     };
     let mut outcomes = Vec::new();
     for (k, run) in runs.iter().enumerate() {
@@ -218,7 +227,7 @@ fn runs(
     a: &HilArgs,
     from_file: &Criteria,
     flags: &Criteria,
-) -> anyhow::Result<(Vec<HilRun>, Criteria)> {
+) -> anyhow::Result<(Vec<HilRun>, Criteria, Option<FaultPlan>)> {
     let single = |name: String, source: HilSource| {
         let scene = SceneOptions {
             background: a.background,
@@ -231,7 +240,7 @@ fn runs(
             scene,
             out: a.out.clone(),
         };
-        (vec![run], from_file.overridden_by(flags))
+        (vec![run], from_file.overridden_by(flags), None)
     };
     let s = &a.source;
     Ok(
@@ -240,7 +249,11 @@ fn runs(
                 let file = CampaignFile::load(c)?;
                 let runs = campaign_runs(c, &file, &a.out, a.shard.unwrap_or((0, 1)))?;
                 let criteria = file.criteria.overridden_by(from_file).overridden_by(flags);
-                (runs, criteria)
+                if let Some(plan) = &file.faults {
+                    plan.validate()
+                        .map_err(|e| anyhow::anyhow!("campaign {}: [faults]: {e}", c.display()))?;
+                }
+                (runs, criteria, file.faults.clone())
             }
             (None, Some(kind), _, _) => {
                 let seed = a.seed.expect("clap requires --seed with --scenario");

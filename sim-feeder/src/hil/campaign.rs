@@ -22,6 +22,8 @@ pub struct CampaignFile {
     /// Run groups.
     #[serde(default, rename = "run")]
     pub runs: Vec<CampaignEntry>,
+    /// Faults injected into every run (a fault campaign).
+    pub faults: Option<super::FaultPlan>,
 }
 
 /// One `[[run]]` of a campaign.

@@ -66,7 +66,10 @@ impl CriterionResult {
                 };
                 if self.name == "min_valid_poses" && self.value == 0.0 {
                     format!("min_valid_poses 0 < {} (no valid pose)", self.limit)
-                } else if matches!(self.name.as_str(), "min_valid_poses" | "max_deadline_misses") {
+                } else if matches!(
+                    self.name.as_str(),
+                    "min_valid_poses" | "max_deadline_misses"
+                ) {
                     format!("{} {} {op} {}", self.name, self.value, self.limit)
                 } else {
                     format!("{} {:.5} {op} {}", self.name, self.value, self.limit)

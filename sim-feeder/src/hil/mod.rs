@@ -13,6 +13,7 @@
 
 mod campaign;
 mod criteria;
+mod faults;
 mod node;
 mod run;
 
@@ -24,6 +25,7 @@ use serde::Serialize;
 
 pub use campaign::{CampaignEntry, CampaignFile, campaign_runs, run_name, summary_table};
 pub use criteria::{Criteria, CriterionResult};
+pub use faults::{Fault, FaultKind, FaultPlan, FaultReport};
 pub use run::run_hil;
 
 use crate::run::{PoseSource, SceneOptions};
@@ -84,6 +86,8 @@ pub struct HilSettings {
     pub quiet: bool,
     /// Render threads.
     pub threads: usize,
+    /// Faults to inject into every run (a fault campaign), `None` for none.
+    pub faults: Option<FaultPlan>,
 }
 
 /// Outcome of a run.

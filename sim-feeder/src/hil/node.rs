@@ -15,6 +15,9 @@ use nav_msgs::*;
 pub(super) struct NodeProcess {
     child: Child,
     log: PathBuf,
+    bin: PathBuf,
+    config: PathBuf,
+    prefix: String,
 }
 
 impl NodeProcess {
@@ -25,20 +28,52 @@ impl NodeProcess {
         prefix: &str,
         log: PathBuf,
     ) -> anyhow::Result<Self> {
-        let child = Command::new(bin)
+        let file = std::fs::File::create(&log).with_context(|| format!("{}", log.display()))?;
+        Ok(Self {
+            child: Self::start(bin, config, prefix, file)?,
+            log,
+            bin: bin.to_owned(),
+            config: config.to_owned(),
+            prefix: prefix.to_owned(),
+        })
+    }
+
+    fn start(bin: &Path, config: &Path, prefix: &str, log: std::fs::File) -> anyhow::Result<Child> {
+        Command::new(bin)
             .args(["run", "--config"])
             .arg(config)
             .env("NAV_IOX_PREFIX", prefix)
             .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&log).with_context(|| format!("{}", log.display()))?)
+            .stderr(log)
             .spawn()
             .with_context(|| {
                 format!(
                     "starting {} (build it: cargo build --release -p nav-node)",
                     bin.display()
                 )
-            })?;
-        Ok(Self { child, log })
+            })
+    }
+
+    /// Kills the node (SIGKILL: no clean-up, as a crash or a watchdog would) and starts it again
+    /// on the same prefix, its log appended; returns once it says READY.
+    pub(super) fn kill_and_restart(
+        &mut self,
+        health: &HealthSubscriber,
+        timeout: Duration,
+    ) -> Result<(), String> {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        // what the dead node published is no news of the new one
+        let mut stale = None;
+        latest_health(health, &mut stale);
+        let log = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&self.log)
+            .map_err(|e| format!("{}: {e}", self.log.display()))?;
+        self.child = Self::start(&self.bin, &self.config, &self.prefix, log)
+            .map_err(|e| format!("{e:#}"))?;
+        let mut h = None;
+        self.wait_ready(health, timeout, &mut h)
     }
 
     /// Waits until the node's health says READY; the error says why it did not get there.

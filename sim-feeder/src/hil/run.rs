@@ -9,18 +9,20 @@ use anyhow::Context;
 use nav_ipc::IpcConfig;
 use nav_msgs::*;
 
+use super::faults::{FaultLog, FaultReport, FaultySource};
 use super::node::{
-    NodeProcess, describe, health_subscriber, latest_health, private_prefix, reset_attached,
-    status,
+    NodeProcess, describe, health_subscriber, latest_health, private_prefix, reset_attached, status,
 };
 use super::{HilOutcome, HilRun, HilSettings, HilSource, NodeLaunch};
 use crate::recording::Recording;
+use crate::recording::source::{FrameSource, FrameStamp};
 use crate::replay::{
     Pace, RecordingSource, ReplayHooks, ReplayOptions, ReplaySummary, replay_with,
 };
 use crate::report::write_report;
 use crate::run::RenderRun;
 use crate::score::{FrameRecord, RANGE_BIN_M, score, write_poses_csv};
+use nav_ipc::HealthSubscriber;
 
 /// How the error of an interrupted run starts ([`HilOutcome::interrupted`]).
 const INTERRUPTED: &str = "interrupted by a signal";
@@ -30,6 +32,16 @@ const INTERRUPTED: &str = "interrupted by a signal";
 pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
     let recording_path = prepare_recording(run, s)?;
     let rec = Recording::open(&recording_path)?;
+    if let Some(plan) = &s.faults {
+        plan.fits(rec.frame_count())
+            .map_err(|e| anyhow::anyhow!("run {}: {e}", run.name))?;
+        if matches!(s.node, NodeLaunch::Attach) && !plan.restarts().is_empty() {
+            anyhow::bail!(
+                "run {}: a restart fault needs a node the harness starts (not --attach)",
+                run.name
+            );
+        }
+    }
     let collected = drive_node(run, s, &rec)?;
     let records = match_truth(&rec, &recording_path, &collected.poses)?;
     let mut metrics = score(&records, s.speedplus, RANGE_BIN_M);
@@ -39,13 +51,33 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
     });
     let mut error = collected.error;
     let missing = rec.frame_count().saturating_sub(records.len() as u64);
-    if missing > 0 && error.is_none() {
+    // in a fault run, frames without a pose are the plan's and the fault criteria account for
+    // every one of them
+    if missing > 0 && error.is_none() && s.faults.is_none() {
         error = Some(format!(
             "{missing} of {} frames got no pose",
             rec.frame_count()
         ));
     }
-    let criteria = s.criteria.evaluate(&metrics);
+    let mut criteria = s.criteria.evaluate(&metrics);
+    let mut fault_note = None;
+    if let (Some(plan), Some(log)) = (&s.faults, &collected.fault_log) {
+        let report = FaultReport::new(plan, rec.frame_count(), log, collected.last_health.as_ref());
+        criteria.extend(report.criteria());
+        std::fs::write(
+            run.out.join("faults.json"),
+            serde_json::to_string_pretty(&report)? + "\n",
+        )?;
+        fault_note = Some(format!(
+            "faults: {} injected; {} sends, {} answers, {} frames dropped on purpose, {} lost to restarts (counted); recovery to TRACKING after each: {:?} frames (faults.json)",
+            plan.faults.len(),
+            report.sent,
+            report.answered,
+            report.dropped.len(),
+            report.lost.len(),
+            report.recovery_frames
+        ));
+    }
     let pass = error.is_none() && criteria.iter().all(|c| c.pass);
     write_poses_csv(&run.out.join("poses.csv"), &records)?;
     std::fs::write(
@@ -60,6 +92,7 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
         error.as_deref(),
     );
     notes.extend(refinement_note(&collected.poses));
+    notes.extend(fault_note);
     write_report(
         &run.out,
         &format!("HIL run {}", run.name),
@@ -106,6 +139,8 @@ struct Collected {
     deadline_misses_before: u64,
     /// What went wrong, with the last health.
     error: Option<String>,
+    /// A fault run's sends and answers.
+    fault_log: Option<FaultLog>,
 }
 
 /// Starts (or resets) the node, waits for it, replays `rec` in lockstep and stops the node;
@@ -137,13 +172,17 @@ fn drive_started(
         None => reset_attached(&node, s.ready_timeout).map(|h| last_health = Some(h)),
     };
     let deadline_misses_before = last_health.map_or(0, |h| h.deadline_misses);
-    let (poses, summary, mut error) = match ready {
-        Ok(()) => lockstep(rec, ipc, s, process.as_mut())?,
-        Err(e) => (BTreeMap::new(), None, Some(e)),
+    let (poses, summary, mut error, fault_log) = match ready {
+        Ok(()) => lockstep(rec, ipc, s, process.as_mut(), &health_sub)?,
+        Err(e) => (BTreeMap::new(), None, Some(e), None),
     };
     // the node's final health (deadline misses live there)
     std::thread::sleep(Duration::from_millis(50));
     latest_health(&health_sub, &mut last_health);
+    if fault_log.is_some() {
+        // its counts are compared with the harness's: the periodic health may be a second old
+        last_health = status(&node, Duration::from_secs(2)).or(last_health);
+    }
     if let Some(e) = error.as_mut() {
         // the periodic health may be a second old: ask the node (when it still answers)
         if let Some(h) = status(&node, Duration::from_millis(500)) {
@@ -163,6 +202,7 @@ fn drive_started(
         last_health,
         deadline_misses_before,
         error,
+        fault_log,
     })
 }
 
@@ -182,15 +222,31 @@ fn start_node(
     }
 }
 
-/// Collects the poses and watches the node process while a lockstep replay runs.
+/// Collects the poses and watches the node process while a lockstep replay runs; in a fault
+/// run, also every send and answer, and the restarts.
 struct Hooks<'a> {
     poses: BTreeMap<u64, PoseEstimate>,
     node: Option<&'a mut NodeProcess>,
+    /// Fault runs: the frames after which the node is restarted, the log, the health
+    /// subscriber to see it ready again, and how long to wait for that.
+    faults: Option<FaultHooks<'a>>,
+}
+
+struct FaultHooks<'a> {
+    restarts: std::collections::BTreeSet<u64>,
+    log: FaultLog,
+    health: &'a HealthSubscriber,
+    ready_timeout: Duration,
 }
 
 impl ReplayHooks for Hooks<'_> {
     fn on_pose(&mut self, pose: &PoseEstimate) {
-        self.poses.insert(pose.seq, *pose);
+        // a repeated frame's second answer is the rejection; the first is the one scored
+        self.poses.entry(pose.seq).or_insert(*pose);
+        if let Some(f) = self.faults.as_mut() {
+            f.log.answers.push(*pose);
+            f.log.answered_since_start += 1;
+        }
     }
 
     fn check_peer(&mut self) -> Result<(), String> {
@@ -199,24 +255,55 @@ impl ReplayHooks for Hooks<'_> {
             None => Ok(()),
         }
     }
+
+    fn after_send(&mut self, stamp: FrameStamp) -> Result<bool, String> {
+        let Some(f) = self.faults.as_mut() else {
+            return Ok(true);
+        };
+        f.log.sent.push(stamp.seq);
+        f.log.sent_since_start += 1;
+        if !f.restarts.remove(&stamp.seq) {
+            return Ok(true);
+        }
+        let node = self
+            .node
+            .as_mut()
+            .ok_or("a restart fault needs a node the harness starts (not --attach)")?;
+        node.kill_and_restart(f.health, f.ready_timeout)
+            .map_err(|e| format!("restarting the node after frame seq {}: {e}", stamp.seq))?;
+        // the frame went to the node that was killed: lost, and counted
+        f.log.lost.insert(stamp.seq);
+        f.log.sent_since_start = 0;
+        f.log.answered_since_start = 0;
+        Ok(false)
+    }
 }
 
 type LockstepResult = (
     BTreeMap<u64, PoseEstimate>,
     Option<ReplaySummary>,
     Option<String>,
+    Option<FaultLog>,
 );
 
-/// Replays `rec` in lockstep: the poses, the summary, and what went wrong.
+/// Replays `rec` in lockstep (with the settings' faults, if any): the poses, the summary, what
+/// went wrong, and the fault log.
 fn lockstep(
     rec: &Recording,
     ipc: &IpcConfig,
     s: &HilSettings,
     process: Option<&mut NodeProcess>,
+    health: &HealthSubscriber,
 ) -> anyhow::Result<LockstepResult> {
     let mut hooks = Hooks {
         poses: BTreeMap::new(),
         node: process,
+        faults: s.faults.as_ref().map(|plan| FaultHooks {
+            restarts: plan.restarts(),
+            log: FaultLog::default(),
+            health,
+            ready_timeout: s.ready_timeout,
+        }),
     };
     let opts = ReplayOptions {
         pace: Pace::Lockstep,
@@ -227,8 +314,19 @@ fn lockstep(
         max_gap: crate::replay::DEFAULT_MAX_GAP,
         quiet: s.quiet,
     };
-    let mut source = RecordingSource::new(rec)?;
-    let (summary, error) = match replay_with(&mut source, &opts, &mut hooks) {
+    let mut plain;
+    let mut faulty;
+    let source: &mut dyn FrameSource = match &s.faults {
+        Some(plan) => {
+            faulty = FaultySource::new(rec, plan)?;
+            &mut faulty
+        }
+        None => {
+            plain = RecordingSource::new(rec)?;
+            &mut plain
+        }
+    };
+    let (summary, error) = match replay_with(source, &opts, &mut hooks) {
         Ok(sum) => {
             let error = sum.interrupted.then(|| {
                 format!(
@@ -241,7 +339,7 @@ fn lockstep(
         }
         Err(e) => (None, Some(format!("{e}"))),
     };
-    Ok((hooks.poses, summary, error))
+    Ok((hooks.poses, summary, error, hooks.faults.map(|f| f.log)))
 }
 
 /// The collected poses matched to the recording's truth by seq, in frame order.
