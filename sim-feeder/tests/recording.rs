@@ -184,6 +184,15 @@ fn truncated_foreign_and_non_mcap_files_are_refused_by_name() {
     assert!(e.contains("missing.mcap"), "{e}");
 }
 
+/// The first error reading the frames of `rec` gives.
+fn first_frame_error(rec: &Recording) -> String {
+    rec.frames()
+        .unwrap()
+        .find_map(|f| f.err())
+        .expect("an error")
+        .to_string()
+}
+
 /// Offsets of the chunk records (opcode 0x06), walking the records from the magic.
 fn chunks(bytes: &[u8]) -> Vec<usize> {
     let (mut pos, mut found) = (8, vec![]);
@@ -218,12 +227,7 @@ fn a_flipped_byte_or_a_forged_chunk_length_is_found_by_replay_and_by_verify() {
     let path = dir.path().join("flipped.mcap");
     std::fs::write(&path, &flipped).unwrap();
     let rec = Recording::open(&path).unwrap();
-    let e = rec
-        .frames()
-        .unwrap()
-        .find_map(|f| f.err())
-        .unwrap()
-        .to_string();
+    let e = first_frame_error(&rec);
     assert!(
         e.contains("flipped.mcap") && e.contains("CRC mismatch") && e.contains(&chunk.to_string()),
         "{e}"
@@ -246,12 +250,7 @@ fn a_flipped_byte_or_a_forged_chunk_length_is_found_by_replay_and_by_verify() {
     let path = dir.path().join("forged.mcap");
     std::fs::write(&path, &forged).unwrap();
     let rec = Recording::open(&path).unwrap();
-    let e = rec
-        .frames()
-        .unwrap()
-        .find_map(|f| f.err())
-        .unwrap()
-        .to_string();
+    let e = first_frame_error(&rec);
     assert!(
         e.contains("forged.mcap") && e.contains("past the end of the file"),
         "{e}"

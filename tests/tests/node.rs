@@ -443,6 +443,14 @@ fn a_long_lockstep_run_loses_no_frame() {
         seqs.iter().copied().eq(0..frames),
         "poses out of order or repeated"
     );
-    let h = wait_ready(prefix.as_str(), Duration::from_secs(5));
+    // the node's own counts agree, once its next periodic health is out (one a second)
+    let until = Instant::now() + Duration::from_secs(10);
+    let h = loop {
+        let h = wait_ready(prefix.as_str(), Duration::from_secs(5));
+        if h.frames_in >= frames || Instant::now() > until {
+            break h;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
     assert_eq!((h.frames_in, h.poses_out), (frames, frames), "{h:?}");
 }
