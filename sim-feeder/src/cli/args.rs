@@ -98,6 +98,12 @@ pub(super) fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
 
 /// `I/N` with 0 <= I < N.
 pub(super) fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    if s == "auto" {
+        let env = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+        let (i, n, from) = shard_from_env(&env)?;
+        eprintln!("hil: shard {i}/{n} from {from}");
+        return Ok((i, n));
+    }
     let (i, n) = s
         .split_once('/')
         .ok_or_else(|| format!("`{s}` is not I/N"))?;
@@ -113,6 +119,70 @@ pub(super) fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     Ok((i, n))
 }
 
+/// The batch engines `--shard auto` reads: (engine, index variable, count variable, the index of
+/// the first task). Kubernetes gives an Indexed Job's index; its count is the job's
+/// `completions`, passed in as `JOB_COMPLETIONS` by the manifest (deploy/campaigns/). GitLab's
+/// CI_NODE_INDEX starts at 1; a Slurm array starts at SLURM_ARRAY_TASK_MIN.
+const SHARD_ENGINES: [(&str, &str, &str, usize); 3] = [
+    (
+        "a Kubernetes Indexed Job",
+        "JOB_COMPLETION_INDEX",
+        "JOB_COMPLETIONS",
+        0,
+    ),
+    (
+        "a Slurm job array",
+        "SLURM_ARRAY_TASK_ID",
+        "SLURM_ARRAY_TASK_COUNT",
+        0,
+    ),
+    ("a CI matrix", "CI_NODE_INDEX", "CI_NODE_TOTAL", 1),
+];
+
+/// `--shard auto`: index and count from the first engine whose index variable is set, and
+/// where they came from.
+pub(super) fn shard_from_env(
+    env: &dyn Fn(&str) -> Option<String>,
+) -> Result<(usize, usize, String), String> {
+    for (engine, index_var, count_var, first) in SHARD_ENGINES {
+        let Some(index) = env(index_var) else {
+            continue;
+        };
+        let count = env(count_var).ok_or_else(|| {
+            format!("--shard auto: {index_var} is set ({engine}) but {count_var} is not")
+        })?;
+        let number = |var: &str, v: &str| {
+            v.trim()
+                .parse::<usize>()
+                .map_err(|_| format!("--shard auto: {var} = {v:?} is not a number"))
+        };
+        let (index, count) = (number(index_var, &index)?, number(count_var, &count)?);
+        // a Slurm array may start anywhere
+        let first = if index_var == "SLURM_ARRAY_TASK_ID" {
+            match env("SLURM_ARRAY_TASK_MIN") {
+                Some(m) => number("SLURM_ARRAY_TASK_MIN", &m)?,
+                None => first,
+            }
+        } else {
+            first
+        };
+        let i = index.checked_sub(first).ok_or_else(|| {
+            format!("--shard auto: {index_var} = {index} is below the first task's {first}")
+        })?;
+        if count == 0 || i >= count {
+            return Err(format!(
+                "--shard auto: shard {i} of {count} from {index_var} and {count_var}: need 0 <= I < N"
+            ));
+        }
+        return Ok((i, count, format!("{engine} ({index_var}, {count_var})")));
+    }
+    let names: Vec<String> = SHARD_ENGINES
+        .iter()
+        .map(|(engine, i, n, _)| format!("{i} and {n} ({engine})"))
+        .collect();
+    Err(format!("--shard auto: none is set of {}", names.join(", ")))
+}
+
 /// `WxH`.
 pub(super) fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
@@ -124,4 +194,50 @@ pub(super) fn parse_size(s: &str) -> Result<(u32, u32), String> {
         h.parse()
             .map_err(|_| format!("height `{h}` is not a number"))?,
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env(vars: &[(&'static str, &'static str)]) -> impl Fn(&str) -> Option<String> {
+        let vars = vars.to_vec();
+        move |k: &str| {
+            vars.iter()
+                .find(|(n, _)| *n == k)
+                .map(|(_, v)| v.to_string())
+        }
+    }
+
+    #[test]
+    fn shard_auto_reads_kubernetes_slurm_and_ci_and_says_what_is_missing() {
+        let k8s = env(&[("JOB_COMPLETION_INDEX", "2"), ("JOB_COMPLETIONS", "3")]);
+        assert_eq!(shard_from_env(&k8s).map(|s| (s.0, s.1)), Ok((2, 3)));
+        // Slurm arrays start where --array says; CI_NODE_INDEX starts at 1
+        let slurm = env(&[
+            ("SLURM_ARRAY_TASK_ID", "5"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+            ("SLURM_ARRAY_TASK_MIN", "4"),
+        ]);
+        assert_eq!(shard_from_env(&slurm).map(|s| (s.0, s.1)), Ok((1, 4)));
+        let ci = env(&[("CI_NODE_INDEX", "1"), ("CI_NODE_TOTAL", "2")]);
+        let (i, n, from) = shard_from_env(&ci).unwrap();
+        assert_eq!((i, n), (0, 2));
+        assert!(from.contains("CI matrix"), "{from}");
+        let e = shard_from_env(&env(&[("JOB_COMPLETION_INDEX", "0")])).unwrap_err();
+        assert!(e.contains("JOB_COMPLETIONS is not"), "{e}");
+        let e =
+            shard_from_env(&env(&[("CI_NODE_INDEX", "3"), ("CI_NODE_TOTAL", "2")])).unwrap_err();
+        assert!(e.contains("need 0 <= I < N"), "{e}");
+        let e =
+            shard_from_env(&env(&[("CI_NODE_INDEX", "x"), ("CI_NODE_TOTAL", "2")])).unwrap_err();
+        assert!(e.contains("CI_NODE_INDEX = \"x\" is not a number"), "{e}");
+        let e = shard_from_env(&env(&[])).unwrap_err();
+        assert!(
+            e.contains("JOB_COMPLETION_INDEX")
+                && e.contains("SLURM_ARRAY_TASK_ID")
+                && e.contains("CI_NODE_TOTAL"),
+            "{e}"
+        );
+    }
 }

@@ -121,7 +121,10 @@ pub(super) struct HilArgs {
     /// Use a running node instead of starting one (it is reset first).
     #[arg(long)]
     attach: bool,
-    /// Campaign shard `I/N`: run every N-th run starting at I (0-based).
+    /// Campaign shard `I/N`: run every N-th run starting at I (0-based); `auto` takes them from
+    /// a Kubernetes Indexed Job (JOB_COMPLETION_INDEX, JOB_COMPLETIONS), a Slurm job array
+    /// (SLURM_ARRAY_TASK_ID, SLURM_ARRAY_TASK_COUNT) or a CI matrix (CI_NODE_INDEX from 1,
+    /// CI_NODE_TOTAL).
     #[arg(long, value_parser = parse_shard)]
     shard: Option<(usize, usize)>,
     /// Seconds to wait for each pose.
