@@ -353,3 +353,89 @@ fn refinement_without_a_target_model_is_refused_at_start_up() {
         "{e}"
     );
 }
+
+/// A box of `w` × `h` × `d` m as a Wavefront OBJ, centred on the origin.
+fn box_obj(path: &std::path::Path, [w, h, d]: [f64; 3]) {
+    let mut s = String::new();
+    for k in 0..8 {
+        let x = if k & 1 == 0 { -w / 2.0 } else { w / 2.0 };
+        let y = if k & 2 == 0 { -h / 2.0 } else { h / 2.0 };
+        let z = if k & 4 == 0 { -d / 2.0 } else { d / 2.0 };
+        s += &format!("v {x} {y} {z}\n");
+    }
+    // outward faces, vertices 1-based
+    for f in [
+        [1, 3, 4, 2],
+        [5, 6, 8, 7],
+        [1, 2, 6, 5],
+        [3, 7, 8, 4],
+        [1, 5, 7, 3],
+        [2, 4, 8, 6],
+    ] {
+        s += &format!(
+            "f {} {} {}\nf {} {} {}\n",
+            f[0], f[1], f[2], f[0], f[2], f[3]
+        );
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+#[test]
+fn frames_of_another_target_are_not_refined_and_the_network_pose_is_published() {
+    // the flight model's refinement knows the built-in mock-up; frames of a plain box of about
+    // its size (no wing, no dish: the network still gives valid poses on most frames) must
+    // fail its fit gate, with a reason, not be bent onto the wrong model
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("box.obj");
+    box_obj(&obj, [0.14, 0.09, 0.09]);
+    let run = RenderRun::new(
+        &PoseSource::Scenario {
+            kind: ScenarioKind::Approach,
+            seed: 27,
+            frames: Some(20),
+            rate_hz: 10.0,
+        },
+        &SceneOptions {
+            mesh: Some((obj, 1.0)),
+            ..SceneOptions::default()
+        },
+    )
+    .unwrap();
+    let f = common::collect(&mut RenderSource::new(&run));
+    let cfg = config();
+    let mut p = pipeline(&cfg);
+    let (mut valid, mut refined) = (0, 0);
+    let mut reasons = std::collections::BTreeMap::new();
+    for (h, b) in &f {
+        let r = p.process(h, b).unwrap().pose;
+        if r.flags & NAV_POSE_FLAG_VALID != 0 {
+            valid += 1;
+            if r.flags & NAV_POSE_FLAG_REFINED != 0 {
+                refined += 1;
+            } else {
+                // the network's pose, with a finite covariance of its own
+                assert!(r.covariance[0][0].is_finite(), "{r:?}");
+            }
+        }
+        *reasons.entry(r.refine_status).or_insert(0) += 1;
+    }
+    eprintln!("another target: {valid} valid, {refined} refined, refine_status counts {reasons:?}");
+    // measured: 19 of 20 valid, none refined (6 too few depth inliers, 13 degenerate)
+    assert!(
+        valid >= 10,
+        "the network gives too few valid poses to tell: {valid}"
+    );
+    assert!(
+        refined == 0,
+        "{refined} of {valid} valid poses refined onto the wrong model: {reasons:?}"
+    );
+    let failed: u32 = reasons
+        .iter()
+        .filter(|(s, _)| ![NAV_REFINE_NOT_TRIED, NAV_REFINE_OK].contains(s))
+        .map(|(_, n)| n)
+        .sum();
+    assert!(
+        failed as usize >= valid,
+        "every valid pose's refinement failed with a reason: {reasons:?}"
+    );
+}
