@@ -250,7 +250,7 @@ pub fn campaign(data: &[u8]) {
     std::fs::write(&path, data).expect("scratch file");
     if let Ok(file) = sim_feeder::hil::CampaignFile::load(&path) {
         let out = scratch().join("campaign-out");
-        if let Ok(runs) = sim_feeder::hil::campaign_runs(&path, &file, &out, (0, 1)) {
+        if let Ok(runs) = sim_feeder::hil::campaign_runs(&path, &file, &out) {
             let mut names: Vec<&str> = runs.iter().map(|r| r.name.as_str()).collect();
             names.sort_unstable();
             let n = names.len();

@@ -21,7 +21,23 @@
 use std::path::Path;
 
 use nalgebra::{Matrix6, Quaternion, UnitQuaternion, Vector3, Vector6};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+/// Reading back what serde_json wrote for a NaN (`null`): scores without a valid frame.
+pub(crate) mod nan_json {
+    use serde::{Deserialize, Deserializer};
+
+    /// A number, or NaN for `null`.
+    pub(crate) fn f64<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+
+    /// Three numbers, each NaN for `null`.
+    pub(crate) fn f64s<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+        let v = <[Option<f64>; 3]>::deserialize(d)?;
+        Ok(v.map(|x| x.unwrap_or(f64::NAN)))
+    }
+}
 
 /// Default SPEED+ translation threshold: a normalised e_t below it counts as zero.
 pub const DEFAULT_SPEEDPLUS_E_T: f64 = 0.002173;
@@ -104,7 +120,7 @@ pub struct FrameRecord {
 }
 
 /// Which part of the covariance the NEES used.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum NeesCovariance {
     /// The full 6×6 matrix (a HIL run, from the node's poses).
@@ -115,11 +131,13 @@ pub enum NeesCovariance {
 }
 
 /// Thresholds of SPEED+.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SpeedPlus {
     /// Normalised translation error below which it counts as zero.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub e_t: f64,
     /// Orientation error below which it counts as zero, degrees.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub e_q_deg: f64,
 }
 
@@ -134,13 +152,16 @@ impl Default for SpeedPlus {
 
 /// p50, p99 and maximum of a sample, in the sample's unit: the latency in `metrics.json`, the
 /// jitter and round trip of a replay. Nearest rank ([`nav_stats`]), so each is a measured value.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct Percentiles {
     /// Median.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub p50: f64,
     /// 99th percentile.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub p99: f64,
     /// Maximum.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub max: f64,
 }
 
@@ -156,42 +177,53 @@ impl Percentiles {
 }
 
 /// Errors of the valid frames in one range bin.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RangeBin {
     /// Lower edge of the true range, m.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub range_min_m: f64,
     /// Upper edge, m.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub range_max_m: f64,
     /// Valid frames in the bin.
     pub frames: u64,
     /// Mean e_t.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub e_t_mean: f64,
     /// Mean orientation error, degrees.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub e_q_mean_deg: f64,
 }
 
 /// Scores of a run. The keys of DESIGN §11's `metrics.json` come first. The pose scores
 /// (SPEED, e_t, e_q, RMSE, drift) are over the valid frames: without one they are NaN, written
 /// as `null` in `metrics.json` and shown as "no valid pose", never as a perfect 0.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
     /// Frames (poses received).
     pub frames: u64,
     /// Frames flagged valid (the pose scores are over these).
     pub valid_frames: u64,
     /// SPEED score, mean of e_q (rad) + e_t.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub speed_score: f64,
     /// SPEED+ score.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub speedplus_score: f64,
     /// Mean normalised translation error.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub e_t_mean: f64,
     /// Mean orientation error, degrees.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub e_q_mean_deg: f64,
     /// 95th percentile orientation error, degrees.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub e_q_p95_deg: f64,
     /// Translation RMSE, m.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub rmse_m: f64,
     /// Root-sum-square of the errors along x, y, z, m.
+    #[serde(deserialize_with = "nan_json::f64s")]
     pub drift_rss_m: [f64; 3],
     /// Frames rejected (frame faults and gate rejections after recompute).
     pub rejects: u64,
@@ -202,12 +234,16 @@ pub struct Metrics {
     /// Latency, µs.
     pub latency_us: Percentiles,
     /// Largest orientation error, degrees.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub e_q_max_deg: f64,
     /// Fraction of frames flagged valid.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub valid_fraction: f64,
     /// Fraction of frames rejected.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub reject_rate: f64,
     /// Recomputes per frame.
+    #[serde(deserialize_with = "nan_json::f64")]
     pub recompute_rate: f64,
     /// Frames per mode (ACQUIRING, TRACKING, COASTING, LOST).
     pub modes: [u64; 4],

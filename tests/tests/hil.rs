@@ -303,44 +303,156 @@ fn an_interrupted_run_exits_130_says_how_far_it_got_and_leaves_no_shared_memory(
     assert!(leftovers(pid).is_empty(), "{:?}", leftovers(pid));
 }
 
+fn campaign_json(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("campaign.json")).unwrap()).unwrap()
+}
+
+/// A run's outcome without what depends on the machine's timing (latency, deadline misses) or
+/// on where it ran (its folder): the poses are deterministic, so everything else must match.
+fn comparable(outcome: &serde_json::Value) -> serde_json::Value {
+    let mut o = outcome.clone();
+    let m = o["metrics"].as_object_mut().unwrap();
+    m.remove("latency_us");
+    m.remove("deadline_misses");
+    o.as_object_mut().unwrap().remove("out");
+    o
+}
+
+fn merge(out: &Path, shards: &[&Path]) -> Output {
+    Command::new(workspace_bin("sim-feeder"))
+        .args(["hil", "merge", "--out"])
+        .arg(out)
+        .args(shards)
+        .output()
+        .unwrap()
+}
+
 #[test]
-fn a_campaign_runs_scenarios_times_seeds_in_shards() {
+fn a_campaign_run_as_three_shards_in_separate_processes_merges_into_the_unsharded_campaign() {
     let dir = tempfile::tempdir().unwrap();
     let campaign = dir.path().join("c.toml");
-    std::fs::write(&campaign, "[criteria]\nmin_valid_fraction = 0.0\n\n[[run]]\nscenario = \"approach\"\nseeds = [1, 2, 3]\nframes = 6\n").unwrap();
-    let out = dir.path().join("c");
-    let o = hil(
-        &out,
-        &["--campaign", campaign.to_str().unwrap(), "--shard", "1/2"],
-    );
+    std::fs::write(&campaign, "[criteria]\nmin_valid_fraction = 0.0\n\n[[run]]\nscenario = \"approach\"\nseeds = [1, 2]\nframes = 6\n\n[[run]]\nscenario = \"tumble\"\nseeds = [3]\nframes = 6\n").unwrap();
+    let c = campaign.to_str().unwrap();
+    let whole = dir.path().join("whole");
+    let o = hil(&whole, &["--campaign", c]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // three shards, each its own process and folder (as on three machines)
+    let shards: Vec<PathBuf> = (0..3)
+        .map(|i| dir.path().join(format!("shard-{i}")))
+        .collect();
+    for (i, s) in shards.iter().enumerate() {
+        let o = hil(s, &["--campaign", c, "--shard", &format!("{i}/3")]);
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success(),
+            "shard {i}: {stdout}\n{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let rec = campaign_json(s);
+        assert_eq!(rec["shard"], serde_json::json!([i, 3]));
+        assert_eq!(
+            rec["outcomes"].as_array().unwrap().len(),
+            1,
+            "shard {i}: {rec}"
+        );
+        assert_eq!(
+            rec["runs"],
+            serde_json::json!(["approach-1", "approach-2", "tumble-3"]),
+            "every shard knows the whole campaign"
+        );
+    }
+    let s: Vec<&Path> = shards.iter().map(PathBuf::as_path).collect();
+    let merged = dir.path().join("merged");
+    let o = merge(&merged, &[s[2], s[0], s[1]]);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),
         "{stdout}\n{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    // shard 1 of 2 takes the second run only
+    assert!(stdout.contains("totals per scenario"), "{stdout}");
+    let (m, w) = (campaign_json(&merged), campaign_json(&whole));
+    assert_eq!(m["campaign_sha256"], w["campaign_sha256"]);
+    assert_eq!(m["shard"], serde_json::json!([0, 1]));
+    let (mo, wo) = (
+        m["outcomes"].as_array().unwrap(),
+        w["outcomes"].as_array().unwrap(),
+    );
+    assert_eq!(mo.len(), 3);
+    for (a, b) in mo.iter().zip(wo) {
+        assert_eq!(
+            comparable(a),
+            comparable(b),
+            "run for run, in the campaign's order"
+        );
+    }
+    // the campaign report links each run's report where it is
+    let report = std::fs::read_to_string(merged.join("report.html")).unwrap();
+    for (k, run) in ["approach-1", "approach-2", "tumble-3"].iter().enumerate() {
+        let href = format!("../shard-{k}/{run}/report.html");
+        assert!(
+            report.contains(&format!("href=\"{href}\"")),
+            "{href} not linked"
+        );
+        assert!(merged.join(&href).is_file(), "{href}");
+    }
+
+    // bad input: exit 1, the thing named, nothing written
+    let refused = |out: &Path, shards: &[&Path], says: &[&str]| {
+        let o = merge(out, shards);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        for s in says {
+            assert!(err.contains(s), "`{s}` not in: {err}");
+        }
+        assert!(!out.join("campaign.json").exists() && !out.join("report.html").exists());
+    };
+    let bad = dir.path().join("bad");
+    refused(&bad, &[s[0], s[2]], &["runs in no shard", "approach-2"]);
+    let copy = dir.path().join("copy-of-0");
+    std::fs::create_dir(&copy).unwrap();
+    std::fs::copy(s[0].join("campaign.json"), copy.join("campaign.json")).unwrap();
+    refused(
+        &bad,
+        &[s[0], s[1], s[2], &copy],
+        &["approach-1 is in two shards", "copy-of-0"],
+    );
+    let other = dir.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    let mut rec = campaign_json(s[1]);
+    rec["campaign_sha256"] = serde_json::json!("0000");
+    std::fs::write(other.join("campaign.json"), rec.to_string()).unwrap();
+    refused(
+        &bad,
+        &[s[0], &other, s[2]],
+        &["shards of different campaign files", "other"],
+    );
+    let corrupt = dir.path().join("corrupt");
+    std::fs::create_dir(&corrupt).unwrap();
+    let text = std::fs::read_to_string(s[1].join("campaign.json")).unwrap();
+    std::fs::write(corrupt.join("campaign.json"), &text[..text.len() / 2]).unwrap();
+    refused(
+        &bad,
+        &[s[0], &corrupt, s[2]],
+        &["corrupt/campaign.json", "not a campaign record"],
+    );
+    refused(
+        &bad,
+        &[s[0], &dir.path().join("nowhere")],
+        &["nowhere", "not found"],
+    );
+    let before = std::fs::read(s[0].join("campaign.json")).unwrap();
+    let o = merge(s[0], &[s[0], s[1], s[2]]);
+    let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        stdout.contains("approach-2")
-            && !stdout.contains("approach-1 ")
-            && !stdout.contains("approach-3"),
-        "{stdout}"
+        o.status.code() == Some(1) && err.contains("is one of the shard folders"),
+        "{err}"
     );
-    assert!(out.join("approach-2/report.html").is_file());
-    let o = hil(
-        &out,
-        &["--campaign", campaign.to_str().unwrap(), "--shard", "0/2"],
+    assert_eq!(
+        std::fs::read(s[0].join("campaign.json")).unwrap(),
+        before,
+        "shard kept"
     );
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        stdout.contains("approach-1")
-            && stdout.contains("approach-3")
-            && stdout.contains("totals per scenario"),
-        "{stdout}"
-    );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("campaign.json")).unwrap()).unwrap();
-    assert_eq!(summary.as_array().unwrap().len(), 2);
 }
 
 #[test]

@@ -7,10 +7,11 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::bail;
-use clap::Args;
+use clap::{Args, Subcommand};
 use sim_feeder::hil::{
-    CampaignFile, Criteria, FaultPlan, HilOutcome, HilRun, HilSettings, HilSource, NodeLaunch,
-    campaign_runs, run_hil, run_name, summary_table,
+    CAMPAIGN_RECORD_FORMAT, CampaignFile, CampaignRecord, Criteria, FaultPlan, HilOutcome, HilRun,
+    HilSettings, HilSource, NodeLaunch, campaign_runs, merge_shards, run_hil, run_name, sha256_hex,
+    shard_of, summary_table, write_campaign_report,
 };
 use sim_feeder::run::{BackgroundChoice, PoseSource, SceneOptions};
 use sim_feeder::scenario::{DEFAULT_RATE_HZ, ScenarioKind};
@@ -91,8 +92,28 @@ struct HilSourceArgs {
     campaign: Option<PathBuf>,
 }
 
+#[derive(Subcommand)]
+enum HilCommand {
+    /// Merge the shards of a campaign (each a `hil --campaign --shard` output folder, run
+    /// anywhere) into one campaign.json, summary and campaign report.
+    Merge(MergeArgs),
+}
+
 #[derive(Args)]
+struct MergeArgs {
+    /// Output folder of the merged campaign (campaign.json, report.html).
+    #[arg(long)]
+    out: PathBuf,
+    /// The shards' output folders (each with its campaign.json and run folders).
+    #[arg(required = true, num_args = 1..)]
+    shards: Vec<PathBuf>,
+}
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub(super) struct HilArgs {
+    #[command(subcommand)]
+    command: Option<HilCommand>,
     #[command(flatten)]
     source: HilSourceArgs,
     /// Scenario seed.
@@ -102,8 +123,8 @@ pub(super) struct HilArgs {
     #[arg(long)]
     frames: Option<usize>,
     /// Output folder (a campaign writes one folder per run inside it).
-    #[arg(long)]
-    out: PathBuf,
+    #[arg(long, required = true)]
+    out: Option<PathBuf>,
     #[command(flatten)]
     criteria: CriteriaArgs,
     /// Background instead of the scenario's (trajectories: black).
@@ -147,15 +168,26 @@ pub(super) struct HilArgs {
 }
 
 pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
+    if let Some(HilCommand::Merge(m)) = &a.command {
+        return merge(m);
+    }
+    let out = a.out.clone().expect("clap requires --out");
     let flags = a.criteria.flags();
     let from_file = match &a.criteria.criteria {
         None => Criteria::default(),
         Some(p) => Criteria::load(p)?,
     };
     let node = node_launch(&a)?;
-    let (runs, criteria, campaign_faults) = runs(&a, &from_file, &flags)?;
+    let (runs, criteria, campaign_faults, mut record) = runs(&a, &out, &from_file, &flags)?;
     let faults = match &a.faults {
-        Some(p) => Some(FaultPlan::load(p)?),
+        Some(p) => {
+            if let Some(r) = record.as_mut() {
+                let bytes = std::fs::read(p)
+                    .map_err(|e| anyhow::anyhow!("fault plan {}: {e}", p.display()))?;
+                r.faults_sha256 = Some(sha256_hex(&bytes));
+            }
+            Some(FaultPlan::load(p)?)
+        }
         None => campaign_faults,
     };
     let settings = HilSettings {
@@ -169,6 +201,14 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         threads: a.threads,
         faults,
     };
+    if let Some(r) = record.as_ref().filter(|_| runs.is_empty()) {
+        eprintln!(
+            "hil: shard {}/{} has no runs (the campaign has {}); its campaign.json says so",
+            r.shard[0],
+            r.shard[1],
+            r.runs.len()
+        );
+    }
     let mut outcomes = Vec::new();
     for (k, run) in runs.iter().enumerate() {
         if runs.len() > 1 {
@@ -186,8 +226,48 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             break;
         }
     }
-    print_summary(&a.out, &outcomes)?;
-    Ok(exit_code(&outcomes))
+    print!("{}", summary_table(&outcomes));
+    match record {
+        Some(mut r) => {
+            r.outcomes = outcomes;
+            write_campaign(&out, &r)?;
+            Ok(exit_code(&r.outcomes))
+        }
+        None => {
+            if let Some(o) = outcomes.first() {
+                println!("report: {}", o.out.join("report.html").display());
+            }
+            Ok(exit_code(&outcomes))
+        }
+    }
+}
+
+/// Writes a campaign's `campaign.json` and campaign report into `out` and says where they are.
+fn write_campaign(out: &std::path::Path, r: &CampaignRecord) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| anyhow::anyhow!("output folder {}: {e}", out.display()))?;
+    let json = r.write(out)?;
+    let report = write_campaign_report(out, r)?;
+    println!("campaign summary: {}", json.display());
+    println!("campaign report: {}", report.display());
+    Ok(())
+}
+
+/// `hil merge`: checks every shard before it writes anything.
+fn merge(m: &MergeArgs) -> anyhow::Result<ExitCode> {
+    let out_abs = std::path::absolute(&m.out)?;
+    for d in &m.shards {
+        if std::path::absolute(d)? == out_abs {
+            bail!(
+                "--out {} is one of the shard folders: merge into another folder",
+                m.out.display()
+            );
+        }
+    }
+    let record = merge_shards(&m.shards)?;
+    print!("{}", summary_table(&record.outcomes));
+    write_campaign(&m.out, &record)?;
+    Ok(exit_code(&record.outcomes))
 }
 
 /// 0 when every run passed, 2 when a run completed and failed a criterion, 1 when a run could
@@ -226,11 +306,21 @@ fn node_launch(a: &HilArgs) -> anyhow::Result<NodeLaunch> {
 
 /// The runs asked for and their criteria: a campaign's (its `[criteria]`, then the criteria
 /// file, then the flags), or a single run into `--out` (the file, then the flags).
+type Runs = (
+    Vec<HilRun>,
+    Criteria,
+    Option<FaultPlan>,
+    Option<CampaignRecord>,
+);
+
+/// The runs asked for, their criteria, a campaign's fault plan, and (for a campaign) the record
+/// its outcomes go into.
 fn runs(
     a: &HilArgs,
+    out: &std::path::Path,
     from_file: &Criteria,
     flags: &Criteria,
-) -> anyhow::Result<(Vec<HilRun>, Criteria, Option<FaultPlan>)> {
+) -> anyhow::Result<Runs> {
     let single = |name: String, source: HilSource| {
         let scene = SceneOptions {
             background: a.background,
@@ -241,22 +331,41 @@ fn runs(
             name,
             source,
             scene,
-            out: a.out.clone(),
+            out: out.to_owned(),
         };
-        (vec![run], from_file.overridden_by(flags), None)
+        (vec![run], from_file.overridden_by(flags), None, None)
     };
     let s = &a.source;
     Ok(
         match (&s.campaign, s.scenario, &s.trajectory, &s.recording) {
             (Some(c), ..) => {
                 let file = CampaignFile::load(c)?;
-                let runs = campaign_runs(c, &file, &a.out, a.shard.unwrap_or((0, 1)))?;
+                let bytes = std::fs::read(c)
+                    .map_err(|e| anyhow::anyhow!("campaign {}: {e}", c.display()))?;
+                let all = campaign_runs(c, &file, out)?;
+                let shard = a.shard.unwrap_or((0, 1));
                 let criteria = file.criteria.overridden_by(from_file).overridden_by(flags);
                 if let Some(plan) = &file.faults {
                     plan.validate()
                         .map_err(|e| anyhow::anyhow!("campaign {}: [faults]: {e}", c.display()))?;
                 }
-                (runs, criteria, file.faults.clone())
+                let record = CampaignRecord {
+                    format: CAMPAIGN_RECORD_FORMAT,
+                    campaign: c.clone(),
+                    campaign_sha256: sha256_hex(&bytes),
+                    runs: all.iter().map(|r| r.name.clone()).collect(),
+                    shard: [shard.0, shard.1],
+                    criteria: criteria.clone(),
+                    faults_sha256: None,
+                    merged_from: Vec::new(),
+                    outcomes: Vec::new(),
+                };
+                (
+                    shard_of(all, shard),
+                    criteria,
+                    file.faults.clone(),
+                    Some(record),
+                )
             }
             (None, Some(kind), _, _) => {
                 let seed = a.seed.expect("clap requires --seed with --scenario");
@@ -282,19 +391,4 @@ fn runs(
             _ => bail!("give one of --scenario, --trajectory, --recording, --campaign"),
         },
     )
-}
-
-/// Prints the summary table and where to look next; a campaign also gets `campaign.json`.
-fn print_summary(out: &std::path::Path, outcomes: &[HilOutcome]) -> anyhow::Result<()> {
-    print!("{}", summary_table(outcomes));
-    if outcomes.len() > 1 {
-        std::fs::write(
-            out.join("campaign.json"),
-            serde_json::to_string_pretty(&outcomes)? + "\n",
-        )?;
-        println!("campaign summary: {}", out.join("campaign.json").display());
-    } else if let Some(o) = outcomes.first() {
-        println!("report: {}", o.out.join("report.html").display());
-    }
-    Ok(())
 }

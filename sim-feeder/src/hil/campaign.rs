@@ -58,13 +58,18 @@ pub fn run_name(path: &Path, fallback: &str) -> String {
         .map_or_else(|| fallback.to_owned(), |s| s.to_string_lossy().into_owned())
 }
 
-/// Expands a campaign into runs under `out`, then keeps shard `index` of `count`.
-pub fn campaign_runs(
-    path: &Path,
-    file: &CampaignFile,
-    out: &Path,
-    shard: (usize, usize),
-) -> anyhow::Result<Vec<HilRun>> {
+/// Shard `index` of `count` of a campaign's runs: every `count`-th run from `index`.
+pub fn shard_of(runs: Vec<HilRun>, (index, count): (usize, usize)) -> Vec<HilRun> {
+    runs.into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % count == index)
+        .map(|(_, r)| r)
+        .collect()
+}
+
+/// Expands a campaign into all its runs, one folder each under `out` ([`shard_of`] keeps a
+/// shard of them).
+pub fn campaign_runs(path: &Path, file: &CampaignFile, out: &Path) -> anyhow::Result<Vec<HilRun>> {
     let base = path.parent().unwrap_or(Path::new("."));
     let mut runs: Vec<HilRun> = Vec::new();
     for (k, e) in file.runs.iter().enumerate() {
@@ -81,13 +86,7 @@ pub fn campaign_runs(
             });
         }
     }
-    let (i, n) = shard;
-    Ok(runs
-        .into_iter()
-        .enumerate()
-        .filter(|(k, _)| k % n == i)
-        .map(|(_, r)| r)
-        .collect())
+    Ok(runs)
 }
 
 /// The named sources of `[[run]]` number `number` (1-based) of campaign `path`; files are
@@ -287,26 +286,14 @@ mod tests {
              [[run]]\ntrajectory = \"a/pass.csv\"\n\n[[run]]\ntrajectory = \"b/pass.csv\"\n",
         )
         .unwrap();
-        let runs = campaign_runs(
-            Path::new("/c/campaign.toml"),
-            &file,
-            Path::new("/out"),
-            (0, 1),
-        )
-        .unwrap();
+        let runs = campaign_runs(Path::new("/c/campaign.toml"), &file, Path::new("/out")).unwrap();
         let names: Vec<&str> = runs.iter().map(|r| r.name.as_str()).collect();
         assert_eq!(names, ["tumble-3", "tumble-4", "pass", "pass-4"]);
         let mut outs: Vec<_> = runs.iter().map(|r| r.out.clone()).collect();
         outs.dedup();
         assert_eq!(outs.len(), 4, "no two runs write into one folder");
         // shards split the same list
-        let odd = campaign_runs(
-            Path::new("/c/campaign.toml"),
-            &file,
-            Path::new("/out"),
-            (1, 2),
-        )
-        .unwrap();
+        let odd = shard_of(runs.clone(), (1, 2));
         assert_eq!(
             odd.iter().map(|r| r.name.as_str()).collect::<Vec<_>>(),
             ["tumble-4", "pass-4"]
@@ -410,7 +397,7 @@ mod tests {
         let both: CampaignFile =
             toml::from_str("[[run]]\nscenario = \"tumble\"\nseeds = [1]\nrecording = \"x.mcap\"\n")
                 .unwrap();
-        let e = campaign_runs(Path::new("c.toml"), &both, Path::new("o"), (0, 1))
+        let e = campaign_runs(Path::new("c.toml"), &both, Path::new("o"))
             .unwrap_err()
             .to_string();
         assert!(
@@ -419,7 +406,7 @@ mod tests {
         );
         let unknown: CampaignFile =
             toml::from_str("[[run]]\nscenario = \"spiral\"\nseeds = [1]\n").unwrap();
-        let e = campaign_runs(Path::new("c.toml"), &unknown, Path::new("o"), (0, 1))
+        let e = campaign_runs(Path::new("c.toml"), &unknown, Path::new("o"))
             .unwrap_err()
             .to_string();
         assert!(e.contains("unknown scenario `spiral`"), "{e}");

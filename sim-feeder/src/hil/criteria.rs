@@ -37,32 +37,35 @@ pub struct Criteria {
 }
 
 /// One criterion and how the run did against it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CriterionResult {
     /// Name, as the flag (`max_e_t`, …).
     pub name: String,
     /// Limit.
+    #[serde(deserialize_with = "crate::score::nan_json::f64")]
     pub limit: f64,
     /// Measured value.
+    #[serde(deserialize_with = "crate::score::nan_json::f64")]
     pub value: f64,
     /// Whether it held.
     pub pass: bool,
     /// Why it failed when its metric is undefined (then `value` is NaN, null in JSON).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub undefined: Option<String>,
 }
 
 impl CriterionResult {
     /// How it failed, for a summary line: `name value > limit` (or `<` for a minimum), or
-    /// `name undefined (why)`.
+    /// `name undefined (why)`; for a criterion that held, `name value <= limit` (`>=`).
     pub fn failure(&self) -> String {
         match &self.undefined {
             Some(why) => format!("{} undefined ({why})", self.name),
             None => {
-                let op = if self.name.starts_with("min_") {
-                    "<"
-                } else {
-                    ">"
+                let op = match (self.name.starts_with("min_"), self.pass) {
+                    (true, false) => "<",
+                    (false, false) => ">",
+                    (true, true) => ">=",
+                    (false, true) => "<=",
                 };
                 if self.name == "min_valid_poses" && self.value == 0.0 {
                     format!("min_valid_poses 0 < {} (no valid pose)", self.limit)

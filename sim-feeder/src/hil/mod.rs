@@ -9,11 +9,14 @@
 //! fails; it never hangs (every wait has a timeout).
 //!
 //! A campaign ([`CampaignFile`]) expands into runs ([`campaign_runs`]), one output folder each,
-//! optionally one shard of them; [`summary_table`] prints the rows and per-scenario totals.
+//! optionally one shard of them; [`summary_table`] prints the rows and per-scenario totals, and
+//! `campaign.json` ([`CampaignRecord`]) records them so that [`merge_shards`] can put the shards
+//! of a campaign run on several machines back together.
 
 mod campaign;
 mod criteria;
 mod faults;
+mod merge;
 mod node;
 mod run;
 
@@ -21,11 +24,15 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use nav_ipc::IpcConfig;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-pub use campaign::{CampaignEntry, CampaignFile, campaign_runs, run_name, summary_table};
+pub use crate::report::write_campaign_report;
+pub use campaign::{CampaignEntry, CampaignFile, campaign_runs, run_name, shard_of, summary_table};
 pub use criteria::{Criteria, CriterionResult};
 pub use faults::{Fault, FaultKind, FaultPlan, FaultReport};
+pub use merge::{
+    CAMPAIGN_JSON, CAMPAIGN_RECORD_FORMAT, CampaignRecord, merge_shards, sha256_hex, write_whole,
+};
 pub use run::run_hil;
 
 use crate::run::{PoseSource, SceneOptions};
@@ -91,7 +98,7 @@ pub struct HilSettings {
 }
 
 /// Outcome of a run.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct HilOutcome {
     /// Run name.
     pub name: String,

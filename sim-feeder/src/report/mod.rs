@@ -5,7 +5,10 @@
 //! translation and orientation error per frame (Figs. 13–14), error vs range (seed 001 Fig. 6),
 //! mode timeline with rejections marked, latency histogram, NEES of the covariance per frame.
 
+mod campaign;
 mod plots;
+
+pub use campaign::write_campaign_report;
 
 use std::fmt::Write as _;
 use std::path::Path;
