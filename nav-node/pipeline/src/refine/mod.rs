@@ -22,7 +22,10 @@ use crate::config::RefineConfig;
 use crate::so3;
 use model::TargetModel;
 use raster::{Pinhole, Raster};
-use terms::{EdgeSearch, FrameView, Normal, Robust, TermStats, depth_term, image_term};
+use terms::{
+    EdgeFinder, EdgeSearch, FrameView, GreySearch, Normal, Robust, TermStats, depth_term,
+    image_term,
+};
 
 /// Most image edge samples per iteration.
 const MAX_EDGE_SAMPLES: usize = 4096;
@@ -146,6 +149,7 @@ impl Refiner {
         t: &Vector3<f64>,
         prior: (&Rotation3<f64>, &Vector3<f64>),
         iteration: u32,
+        finder: &mut dyn EdgeFinder,
     ) -> (Normal, TermStats, TermStats) {
         let cfg = self.cfg;
         let translation_only = cfg.image_term && iteration < DEPTH_FIRST_ITERATIONS;
@@ -199,6 +203,7 @@ impl Refiner {
                     max_samples: MAX_EDGE_SAMPLES,
                 },
                 &robust,
+                finder,
                 &mut normal,
             );
         }
@@ -222,6 +227,17 @@ impl Refiner {
         r0: Rotation3<f64>,
         t0: Vector3<f64>,
     ) -> Refined {
+        self.refine_with(frame, r0, t0, &mut GreySearch)
+    }
+
+    /// [`Self::refine`] with another way of locating the image's edges (a test's exact edges).
+    pub fn refine_with(
+        &mut self,
+        frame: &FrameView<'_>,
+        r0: Rotation3<f64>,
+        t0: Vector3<f64>,
+        finder: &mut dyn EdgeFinder,
+    ) -> Refined {
         let mut out = Refined {
             status: NAV_REFINE_DEGENERATE,
             r: r0,
@@ -242,7 +258,7 @@ impl Refiner {
         let mut converged = false;
         let mut last = (Normal::zero(), TermStats::default(), TermStats::default());
         for it in 0..self.cfg.max_iterations {
-            last = self.linearise(frame, &r, &t, (&r0, &t0), it);
+            last = self.linearise(frame, &r, &t, (&r0, &t0), it, finder);
             out.iterations = it + 1;
             let Some(chol) = last.0.h.cholesky() else {
                 return out;
@@ -569,6 +585,68 @@ mod tests {
             eq < 1e-6 && et < 1e-6,
             "rotation {eq} rad, translation {et} m"
         );
+    }
+
+    /// The image edges exactly where the model's edges project at the true pose: where the
+    /// search line u + s·n crosses the true projection of the same model edge. The image term's
+    /// geometry (residuals, Jacobian, the iteration) is then tested alone, without how precisely
+    /// edges are located in sampled grey levels (the next test).
+    struct ExactEdges {
+        edges: Vec<model::Edge>,
+        r: Rotation3<f64>,
+        t: Vector3<f64>,
+    }
+
+    impl EdgeFinder for ExactEdges {
+        fn find(
+            &mut self,
+            frame: &FrameView<'_>,
+            edge: usize,
+            u: (f64, f64),
+            n: (f64, f64),
+            _s: &terms::EdgeSearch,
+        ) -> Option<f64> {
+            let e = &self.edges[edge];
+            let (a, b) = (
+                frame.k.project(&(self.r * e.a + self.t)),
+                frame.k.project(&(self.r * e.b + self.t)),
+            );
+            // normal of the true image line, then (u + s n − a)·m = 0
+            let m = (-(b.1 - a.1), b.0 - a.0);
+            let nm = n.0 * m.0 + n.1 * m.1;
+            let len = (m.0 * m.0 + m.1 * m.1).sqrt();
+            if nm.abs() < 0.5 * len {
+                return None;
+            }
+            Some(((a.0 - u.0) * m.0 + (a.1 - u.1) * m.1) / nm)
+        }
+    }
+
+    #[test]
+    fn the_image_term_alone_recovers_a_known_motion_exactly_from_exact_edges() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        // the image only says which faces are visible (the search is replaced)
+        let (h, b) = frame(&model, &r, &t, true, false);
+        let mut c = cfg(false, true);
+        // exact edges: a σ near zero makes them, not the prior, decide; plain least squares
+        c.edge_sigma_px = 1e-6;
+        (c.huber_sigmas, c.outlier_sigmas) = (1e12, 1e12);
+        let mut finder = ExactEdges {
+            edges: model.edges.clone(),
+            r,
+            t,
+        };
+        let mut refiner = Refiner::new(c, model, GRIDS);
+        let (r0, t0) = perturbed(&r, &t, 1.0, 0.005);
+        let out = refiner.refine_with(&view(&h, &b), r0, t0, &mut finder);
+        assert_eq!(out.status, NAV_REFINE_OK, "{out:?}");
+        let (eq, et) = (so3::angle_between(&out.r, &r), (out.t - t).norm());
+        assert!(
+            eq < 1e-6 && et < 1e-6,
+            "rotation {eq} rad, translation {et} m"
+        );
+        assert!(out.edge_inliers > 100, "{}", out.edge_inliers);
     }
 
     #[test]

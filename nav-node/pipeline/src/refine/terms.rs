@@ -301,6 +301,38 @@ fn search(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), s: &EdgeSearch) -
     Some(off)
 }
 
+/// Where the image edge of a model edge is, for one sample: the signed offset, px, along the
+/// model edge's image normal from the sample's projection, or `None` when none is found.
+pub trait EdgeFinder {
+    /// The offset for model edge `edge` (index into the model's edges) at image point `u` with
+    /// unit normal `n`.
+    fn find(
+        &mut self,
+        frame: &FrameView<'_>,
+        edge: usize,
+        u: (f64, f64),
+        n: (f64, f64),
+        s: &EdgeSearch,
+    ) -> Option<f64>;
+}
+
+/// The flight edge finder: the moving-edge search in the image's grey levels ([`search`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GreySearch;
+
+impl EdgeFinder for GreySearch {
+    fn find(
+        &mut self,
+        frame: &FrameView<'_>,
+        _edge: usize,
+        u: (f64, f64),
+        n: (f64, f64),
+        s: &EdgeSearch,
+    ) -> Option<f64> {
+        search(frame, u, n, s)
+    }
+}
+
 /// Most samples taken along one model edge.
 const PER_EDGE: usize = 48;
 
@@ -312,7 +344,8 @@ struct Found {
 }
 
 /// The image term at the pose of the model edges' camera-frame end points `ends` (the same
-/// order as `edges`), with visibility from `raster` (rendered at the image's grid).
+/// order as `edges`), with visibility from `raster` (rendered at the image's grid); `finder`
+/// locates the image edges ([`GreySearch`] in flight).
 ///
 /// The points found along one model edge must agree: a true image edge gives offsets that vary
 /// smoothly along it, texture gives scattered ones. Points further than a pixel (or two median
@@ -328,6 +361,7 @@ pub fn image_term(
     t: &Vector3<f64>,
     search_cfg: &EdgeSearch,
     robust: &Robust,
+    finder: &mut dyn EdgeFinder,
     normal: &mut Normal,
 ) -> TermStats {
     let k = &frame.k;
@@ -335,7 +369,7 @@ pub fn image_term(
     let mut samples = 0usize;
     let mut found = [Found::default(); PER_EDGE];
     let mut offs = [0.0f64; PER_EDGE];
-    for (e, [a, b]) in edges.iter().zip(ends) {
+    for (index, (e, [a, b])) in edges.iter().zip(ends).enumerate() {
         if a.z < 0.05 || b.z < 0.05 || !edge_shows(e, front) {
             continue;
         }
@@ -367,7 +401,7 @@ pub fn image_term(
                 continue;
             }
             samples += 1;
-            if let Some(off) = search(frame, u, n, search_cfg) {
+            if let Some(off) = finder.find(frame, index, u, n, search_cfg) {
                 found[m] = Found { p, off };
                 offs[m] = off;
                 m += 1;
