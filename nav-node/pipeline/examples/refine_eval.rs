@@ -88,10 +88,18 @@ impl Rng {
     }
 }
 
+/// A refinement converged when it ends this close to the truth (and passes the fit gate).
+const CONVERGED_DEG: f64 = 3.0;
+const CONVERGED_M: f64 = 0.02;
+
 #[derive(Default)]
 struct Acc {
     n: usize,
     ok: usize,
+    /// Ended within CONVERGED_* of the truth, passing the fit gate or not.
+    close: usize,
+    /// Passed the fit gate and ended within CONVERGED_*.
+    ok_close: usize,
     e_q: Vec<f64>,
     e_t: Vec<f64>,
     nees: Vec<f64>,
@@ -108,6 +116,14 @@ impl Acc {
         let mut eq = self.e_q.clone();
         let p95 = nav_stats::Summary::of(&mut eq)
             .map_or(0.0, |_| nav_stats::percentile_sorted(&eq, 0.95));
+        if self.close > 0 {
+            eprintln!(
+                "{name:<34} converged (fit gate passed, within {CONVERGED_DEG}° and {CONVERGED_M} m) {:>5.1} %; within, gate or not {:>5.1} %; passed but further {} frames",
+                100.0 * self.ok_close as f64 / self.n.max(1) as f64,
+                100.0 * self.close as f64 / self.n.max(1) as f64,
+                self.ok - self.ok_close
+            );
+        }
         eprintln!(
             "{name:<34} n {:>5}  refined {:>5.1} %  e_q {:>7.3}° (p95 {:>6.3}°)  e_t {:.5}  NEES {:>6.2}  in 95 % {:>5.1} %  refine p50/p99 {:>5.0}/{:>5.0} µs",
             self.n,
@@ -124,6 +140,7 @@ impl Acc {
             "{}",
             serde_json::json!({
                 "case": name, "frames": self.n, "refined_fraction": self.ok as f64 / self.n.max(1) as f64,
+                "converged_fraction": self.ok_close as f64 / self.n.max(1) as f64,
                 "e_q_mean_deg": mean(&self.e_q), "e_q_p95_deg": p95, "e_t_mean": mean(&self.e_t),
                 "nees_mean": mean(&self.nees), "inside_95": inside,
                 "refine_p50_us": lat.map_or(0.0, |s| s.p50), "refine_p99_us": lat.map_or(0.0, |s| s.p99),
@@ -210,8 +227,11 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
             let (eq, et) = errors(&out.r, &out.t, truth);
             acc.e_q.push(eq);
             acc.e_t.push(et);
+            let close = eq < CONVERGED_DEG && (out.t - truth.translation).norm() < CONVERGED_M;
+            acc.close += usize::from(close);
             if out.status == NAV_REFINE_OK {
                 acc.ok += 1;
+                acc.ok_close += usize::from(close);
                 acc.nees.push(nees(&out.r, &out.t, &out.covariance, truth));
             }
         }
