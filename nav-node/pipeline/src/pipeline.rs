@@ -88,6 +88,9 @@ pub struct Pipeline {
     pose12: [f32; 12],
     tracker: Tracker,
     refiner: Option<Refiner>,
+    /// The last accepted pose was refined: while tracking, a refinement that fails from the
+    /// network's estimate is tried again from the last refined pose carried to the frame.
+    last_refined: bool,
     /// Covariance published with an unrefined valid pose (the network's measured error).
     network_covariance: [[f64; 6]; 6],
     #[cfg(feature = "fault-injection")]
@@ -179,6 +182,7 @@ impl Pipeline {
             pose12: [0.0; 12],
             tracker: Tracker::new(cfg.tracker, cfg.gate),
             refiner,
+            last_refined: false,
             network_covariance,
             #[cfg(feature = "fault-injection")]
             fault: None,
@@ -216,6 +220,7 @@ impl Pipeline {
     pub fn reset(&mut self) {
         self.state.reset();
         self.tracker.reset();
+        self.last_refined = false;
     }
 
     /// Arms a fault to inject (tests, HIL fault campaigns).
@@ -354,9 +359,28 @@ impl Pipeline {
         pose.covariance = self.network_covariance;
         let (mut r, mut t, mut refined) = (a.r, a.t, false);
         if let Some(refiner) = &mut self.refiner {
-            let out = refiner.refine(frame, a.r, a.t);
+            let mut out = refiner.refine(frame, a.r, a.t);
+            let mut iterations = out.iterations;
+            // a second start when tracking: the last refined pose carried to this frame, kept
+            // only when it passes the fit gate and stays within the gate's correction limits
+            // of the network's estimate
+            if out.status != NAV_REFINE_OK
+                && self.last_refined
+                && self.tracker.mode() == Mode::Tracking
+                && let Some((rp, tp)) = self.tracker.predict(t_ns)
+            {
+                let second = refiner.refine(frame, rp, tp);
+                iterations += second.iterations;
+                let c = refiner.config();
+                if second.status == NAV_REFINE_OK
+                    && so3::angle_between(&second.r, &a.r).to_degrees() <= c.max_correction_deg
+                    && (second.t - a.t).norm() <= c.max_correction_m
+                {
+                    out = second;
+                }
+            }
             pose.refine_status = out.status;
-            pose.refine_iterations = out.iterations;
+            pose.refine_iterations = iterations;
             pose.depth_inliers = out.depth_inliers;
             pose.edge_inliers = out.edge_inliers;
             if out.status == NAV_REFINE_OK {
@@ -366,6 +390,7 @@ impl Pipeline {
         }
         pose.latency_us[NAV_STAGE_REFINE] =
             t_ref.elapsed().as_micros().min(u32::MAX as u128) as u32;
+        self.last_refined = refined;
         let mut o = self.tracker.accept(t_ns, r, t);
         if refined {
             o.flags |= PoseFlags::REFINED;

@@ -188,6 +188,17 @@ impl Tracker {
         }
     }
 
+    /// The last valid pose carried to `t_ns` by the constant-velocity model (what coasting
+    /// would publish); `None` before a valid pose.
+    pub fn predict(&self, t_ns: u64) -> Option<(Rotation3<f64>, Vector3<f64>)> {
+        let last = self.last_valid?;
+        let tau = t_ns.saturating_sub(last.t_ns) as f64 * 1e-9;
+        Some(match self.velocity {
+            Some((omega, v)) => (so3::exp(&(omega * tau)) * last.r, last.t + v * tau),
+            None => (last.r, last.t),
+        })
+    }
+
     /// The frame gave no usable estimate: coast on the last valid pose, or go LOST.
     pub fn reject(&mut self, t_ns: u64) -> Outcome {
         self.consecutive_rejects += 1;
@@ -206,14 +217,9 @@ impl Tracker {
             };
         }
         self.consecutive_rejects = n;
-        match self.last_valid {
-            Some(last) => {
+        match (self.last_valid, self.predict(t_ns)) {
+            (Some(last), Some((r, t))) => {
                 self.mode = Mode::Coasting;
-                let tau = t_ns.saturating_sub(last.t_ns) as f64 * 1e-9;
-                let (r, t) = match self.velocity {
-                    Some((omega, v)) => (so3::exp(&(omega * tau)) * last.r, last.t + v * tau),
-                    None => (last.r, last.t),
-                };
                 Outcome {
                     mode: Mode::Coasting,
                     flags: PoseFlags::COASTED,
@@ -224,7 +230,7 @@ impl Tracker {
                     reset_state: false,
                 }
             }
-            None => {
+            _ => {
                 // nothing to coast on yet (e.g. rejected while ACQUIRING or just after LOST)
                 if self.mode != Mode::Lost {
                     self.mode = Mode::Acquiring;
@@ -348,5 +354,27 @@ mod tests {
         assert!(tr.motion_violation(100 * MS, &big, &t0).is_some());
         assert!(tr.motion_violation(100 * MS, &small, &(t0 * 1.2)).is_some());
         assert_eq!(tr.motion_violation(2_000 * MS, &big, &t0), None); // 60 + 5 deg after 2 s
+    }
+
+    #[test]
+    fn the_prediction_carries_the_last_pose_at_the_last_velocity() {
+        let (c, g) = cfg();
+        let mut tr = Tracker::new(c, g);
+        assert_eq!(tr.predict(0), None, "nothing to carry yet");
+        let axis = Vector3::z_axis();
+        let t0 = Vector3::new(0.0, 0.0, 2.0);
+        tr.accept(0, Rotation3::identity(), t0);
+        assert_eq!(tr.predict(100 * MS), Some((Rotation3::identity(), t0)));
+        // 2° and 1 cm per 100 ms
+        let r1 = Rotation3::from_axis_angle(&axis, 2f64.to_radians());
+        let t1 = t0 + Vector3::new(0.01, 0.0, 0.0);
+        tr.accept(100 * MS, r1, t1);
+        let (r, t) = tr.predict(300 * MS).unwrap();
+        let want = Rotation3::from_axis_angle(&axis, 6f64.to_radians());
+        assert!(so3::angle_between(&r, &want) < 1e-9);
+        assert!((t - (t0 + Vector3::new(0.03, 0.0, 0.0))).norm() < 1e-12);
+        // coasting publishes the same prediction
+        let o = tr.reject(300 * MS);
+        assert_eq!((o.r, o.t), (r, t));
     }
 }

@@ -126,6 +126,11 @@ impl Refiner {
         }
     }
 
+    /// The settings it was built with.
+    pub fn config(&self) -> RefineConfig {
+        self.cfg
+    }
+
     /// Places the model at (r, t): faces, normals and edge ends in the camera frame.
     fn place(&mut self, r: &Rotation3<f64>, t: &Vector3<f64>) {
         let m = &self.model;
