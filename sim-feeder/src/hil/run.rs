@@ -100,6 +100,8 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
         &metrics,
         &criteria,
         &notes,
+        pass,
+        Some(&rec),
     )?;
     Ok(HilOutcome {
         name: run.name.clone(),

@@ -6,6 +6,16 @@ use plotters::prelude::*;
 
 use crate::score::{FrameRecord, MODE_NAMES, NEES_CHI2_6_95, errors, nees};
 
+/// Font of the plots' captions and of their labels: the page shows a plot about its own size
+/// (900 px wide in a 1000 px page), so these are about the sizes on screen.
+const CAPTION: (&str, u32) = ("sans-serif", 17);
+const LABEL: (&str, u32) = ("sans-serif", 14);
+
+/// Tick labels of a seq axis: whole numbers.
+fn seq_label(v: &f64) -> String {
+    format!("{v:.0}")
+}
+
 /// An SVG document.
 pub(super) type Svg = String;
 
@@ -77,7 +87,7 @@ where
 
 pub(super) fn xyz_over_time(recs: &[FrameRecord]) -> Svg {
     let t0 = recs.first().map_or(0, |r| r.t_ns);
-    svg(900, 560, |root| {
+    svg(900, 640, |root| {
         let parts = root.split_evenly((3, 1));
         for (k, area) in parts.iter().enumerate() {
             let axis = ["x", "y", "z"][k];
@@ -88,12 +98,17 @@ pub(super) fn xyz_over_time(recs: &[FrameRecord]) -> Svg {
             let (t_lo, t_hi) = range_of(recs.iter().map(|r| t_s(r, t0)));
             let mut c = ChartBuilder::on(area)
                 .margin(6)
-                .x_label_area_size(24)
-                .y_label_area_size(60)
-                .caption(format!("{axis} (m) over time (s)"), ("sans-serif", 14))
+                .x_label_area_size(34)
+                .y_label_area_size(72)
+                .caption(
+                    format!("{axis} (m) over time (s); line: true, dots: estimated (valid)"),
+                    CAPTION,
+                )
                 .build_cartesian_2d(t_lo..t_hi, lo..hi)
                 .map_err(|e| e.to_string())?;
             c.configure_mesh()
+                .label_style(LABEL)
+                .axis_desc_style(LABEL)
                 .light_line_style(WHITE)
                 .draw()
                 .map_err(|e| e.to_string())?;
@@ -104,18 +119,14 @@ pub(super) fn xyz_over_time(recs: &[FrameRecord]) -> Svg {
                     .filter(|r| r.valid)
                     .map(|r| (t_s(r, t0), r.est_t[k])),
             )?;
-            c.configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|e| e.to_string())?;
+            // no legend box (it would hide data): the caption says which is which
         }
         Ok(())
     })
 }
 
 pub(super) fn trajectory_3d(recs: &[FrameRecord]) -> Svg {
-    svg(640, 520, |root| {
+    svg(900, 640, |root| {
         let all = || {
             recs.iter()
                 .flat_map(|r| [r.true_t, r.est_t])
@@ -128,7 +139,7 @@ pub(super) fn trajectory_3d(recs: &[FrameRecord]) -> Svg {
             .margin(10)
             .caption(
                 "target position in the camera frame, m (axes: x right, z up, y into the page)",
-                ("sans-serif", 14),
+                CAPTION,
             )
             .build_cartesian_3d(x0..x1, z0..z1, y0..y1)
             .map_err(|e| e.to_string())?;
@@ -138,7 +149,10 @@ pub(super) fn trajectory_3d(recs: &[FrameRecord]) -> Svg {
             p.scale = 0.85;
             p.into_matrix()
         });
-        c.configure_axes().draw().map_err(|e| e.to_string())?;
+        c.configure_axes()
+            .label_style(LABEL)
+            .draw()
+            .map_err(|e| e.to_string())?;
         true_and_estimated(
             &mut c,
             recs.iter().map(|r| (r.true_t[0], r.true_t[2], r.true_t[1])),
@@ -147,6 +161,9 @@ pub(super) fn trajectory_3d(recs: &[FrameRecord]) -> Svg {
                 .map(|r| (r.est_t[0], r.est_t[2], r.est_t[1])),
         )?;
         c.configure_series_labels()
+            .label_font(LABEL)
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
             .map_err(|e| e.to_string())?;
@@ -175,14 +192,18 @@ pub(super) fn errors_per_frame(recs: &[FrameRecord]) -> Svg {
             let (_, hi) = range_of(valid.iter().map(pick));
             let mut c = ChartBuilder::on(area)
                 .margin(6)
-                .x_label_area_size(24)
-                .y_label_area_size(60)
-                .caption(title, ("sans-serif", 14))
+                .x_label_area_size(34)
+                .y_label_area_size(72)
+                .caption(title, CAPTION)
                 .build_cartesian_2d(s0..s1, 0.0..hi.max(1e-6))
                 .map_err(|e| e.to_string())?;
             c.configure_mesh()
+                .label_style(LABEL)
+                .axis_desc_style(LABEL)
                 .light_line_style(WHITE)
                 .x_desc("seq")
+                .x_label_formatter(&seq_label)
+                .x_label_formatter(&seq_label)
                 .draw()
                 .map_err(|e| e.to_string())?;
             c.draw_series(LineSeries::new(
@@ -196,7 +217,7 @@ pub(super) fn errors_per_frame(recs: &[FrameRecord]) -> Svg {
 }
 
 pub(super) fn error_vs_range(recs: &[FrameRecord]) -> Svg {
-    svg(640, 360, |root| {
+    svg(900, 420, |root| {
         let pts: Vec<(f64, f64, f64)> = recs
             .iter()
             .filter(|r| r.valid)
@@ -210,15 +231,17 @@ pub(super) fn error_vs_range(recs: &[FrameRecord]) -> Svg {
         let (_, hi_q) = range_of(pts.iter().map(|p| p.2));
         let mut c = ChartBuilder::on(&root)
             .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(60)
+            .x_label_area_size(40)
+            .y_label_area_size(72)
             .caption(
                 "orientation error (deg, blue) and 100 x e_t (red) vs range (m)",
-                ("sans-serif", 14),
+                CAPTION,
             )
             .build_cartesian_2d(r0..r1, 0.0..hi_q.max(1e-6))
             .map_err(|e| e.to_string())?;
         c.configure_mesh()
+            .label_style(LABEL)
+            .axis_desc_style(LABEL)
             .light_line_style(WHITE)
             .x_desc("range (m)")
             .draw()
@@ -242,13 +265,17 @@ pub(super) fn mode_timeline(recs: &[FrameRecord]) -> Svg {
         let (s0, s1) = range_of(recs.iter().map(|r| r.seq as f64));
         let mut c = ChartBuilder::on(&root)
             .margin(8)
-            .x_label_area_size(24)
-            .y_label_area_size(90)
-            .caption("mode per frame (red: rejected)", ("sans-serif", 14))
+            .x_label_area_size(34)
+            .y_label_area_size(100)
+            .caption("mode per frame (red: rejected)", CAPTION)
             .build_cartesian_2d(s0..s1, -0.5f64..3.5f64)
             .map_err(|e| e.to_string())?;
         c.configure_mesh()
+            .label_style(LABEL)
+            .axis_desc_style(LABEL)
             .light_line_style(WHITE)
+            .x_desc("seq")
+            .x_label_formatter(&seq_label)
             .y_labels(4)
             .y_label_formatter(&|v| {
                 MODE_NAMES
@@ -275,7 +302,7 @@ pub(super) fn mode_timeline(recs: &[FrameRecord]) -> Svg {
 }
 
 pub(super) fn latency_histogram(recs: &[FrameRecord]) -> Svg {
-    svg(640, 320, |root| {
+    svg(900, 360, |root| {
         // 41 bins of a whole number of µs from 0, the largest latency in the last
         let max = recs.iter().map(|r| r.latency_us).max().unwrap_or(1).max(1);
         let bins = 40u32;
@@ -289,15 +316,14 @@ pub(super) fn latency_histogram(recs: &[FrameRecord]) -> Svg {
         let top = counts.iter().copied().max().unwrap_or(1) as u32;
         let mut c = ChartBuilder::on(&root)
             .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(50)
-            .caption(
-                "latency frame received -> pose published (us)",
-                ("sans-serif", 14),
-            )
+            .x_label_area_size(40)
+            .y_label_area_size(64)
+            .caption("latency frame received -> pose published (us)", CAPTION)
             .build_cartesian_2d(0u32..(width * (bins + 1)), 0u32..top + 1)
             .map_err(|e| e.to_string())?;
         c.configure_mesh()
+            .label_style(LABEL)
+            .axis_desc_style(LABEL)
             .light_line_style(WHITE)
             .x_desc("us")
             .y_desc("frames")
@@ -335,14 +361,17 @@ pub(super) fn nees_per_frame(recs: &[FrameRecord]) -> Svg {
         };
         let mut c = ChartBuilder::on(&root)
             .margin(8)
-            .x_label_area_size(24)
-            .y_label_area_size(60)
-            .caption(caption, ("sans-serif", 14))
+            .x_label_area_size(34)
+            .y_label_area_size(72)
+            .caption(caption, CAPTION)
             .build_cartesian_2d(s0..s1, (lo..hi).log_scale())
             .map_err(|e| e.to_string())?;
         c.configure_mesh()
+            .label_style(LABEL)
+            .axis_desc_style(LABEL)
             .light_line_style(WHITE)
             .x_desc("seq")
+            .x_label_formatter(&seq_label)
             .y_desc("NEES")
             .draw()
             .map_err(|e| e.to_string())?;
