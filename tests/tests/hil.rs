@@ -128,9 +128,27 @@ fn a_short_hil_run_writes_its_evidence_and_meets_the_scenarios_accuracy() {
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("<svg") && html.contains("PASS"));
     assert!(
-        !html.contains("<script") && !html.contains("<link") && !html.contains("src=\"http"),
+        !html.contains("<script")
+            && !html.contains("<link")
+            && !html.contains("src=\"http")
+            && !html.contains("href=\"http"),
         "the report is self-contained"
     );
+    // the verdict first, then the key figures; the frame strip with the recording's images
+    // (the first frame and the five worst at least: 40 valid frames)
+    let at = |s: &str| {
+        html.find(s)
+            .unwrap_or_else(|| panic!("`{s}` not in the report"))
+    };
+    assert!(at("<b>PASS</b>") < at("id=\"key-figures\""));
+    assert!(at("id=\"key-figures\"") < at("id=\"criteria\""));
+    assert!(html.contains("<figure class=\"frame\" id=\"frame-0\""));
+    assert!(html.matches("<figure class=\"frame\"").count() >= 5);
+    assert!(
+        html.contains("href=\"data:image/jpeg;base64,")
+            && html.contains("src=\"data:image/png;base64,")
+    );
+    assert!(html.len() < 2_000_000, "report of {} bytes", html.len());
     // the poses score again from the file alone
     let s = Command::new(workspace_bin("sim-feeder"))
         .arg("score")

@@ -8,12 +8,22 @@ use crate::score::{FrameRecord, MODE_NAMES, NEES_CHI2_6_95, errors, nees};
 
 /// Font of the plots' captions and of their labels: the page shows a plot about its own size
 /// (900 px wide in a 1000 px page), so these are about the sizes on screen.
-const CAPTION: (&str, u32) = ("sans-serif", 17);
-const LABEL: (&str, u32) = ("sans-serif", 14);
+const CAPTION: (&str, u32) = ("sans-serif", 19);
+const LABEL: (&str, u32) = ("sans-serif", 16);
 
 /// Tick labels of a seq axis: whole numbers.
 fn seq_label(v: &f64) -> String {
     format!("{v:.0}")
+}
+
+/// Tick labels of a log axis: only 1, 2 and 5 times a power of ten (the others crowd together).
+fn log_label(v: &f64) -> String {
+    let m = v / 10f64.powf(v.log10().floor());
+    if [1.0, 2.0, 5.0, 10.0].iter().any(|k| (m - k).abs() < 1e-6) {
+        format!("{v}")
+    } else {
+        String::new()
+    }
 }
 
 /// An SVG document.
@@ -110,6 +120,7 @@ pub(super) fn xyz_over_time(recs: &[FrameRecord]) -> Svg {
                 .label_style(LABEL)
                 .axis_desc_style(LABEL)
                 .light_line_style(WHITE)
+                .y_labels(6)
                 .draw()
                 .map_err(|e| e.to_string())?;
             true_and_estimated(
@@ -203,6 +214,7 @@ pub(super) fn errors_per_frame(recs: &[FrameRecord]) -> Svg {
                 .light_line_style(WHITE)
                 .x_desc("seq")
                 .x_label_formatter(&seq_label)
+                .y_labels(6)
                 .x_label_formatter(&seq_label)
                 .draw()
                 .map_err(|e| e.to_string())?;
@@ -373,6 +385,7 @@ pub(super) fn nees_per_frame(recs: &[FrameRecord]) -> Svg {
             .x_desc("seq")
             .x_label_formatter(&seq_label)
             .y_desc("NEES")
+            .y_label_formatter(&log_label)
             .draw()
             .map_err(|e| e.to_string())?;
         for (level, color) in [(6.0, BLACK), (NEES_CHI2_6_95, RED)] {
@@ -389,4 +402,19 @@ pub(super) fn nees_per_frame(recs: &[FrameRecord]) -> Svg {
         .map_err(|e| e.to_string())?;
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_ticks_are_labelled_at_1_2_and_5_only() {
+        let labels: Vec<String> = [0.5, 0.7, 1.0, 3.0, 6.0, 9.0, 10.0, 20.0, 50.0, 70.0]
+            .iter()
+            .map(log_label)
+            .collect();
+        assert_eq!(labels, ["0.5", "", "1", "", "", "", "10", "20", "50", ""]);
+        assert_eq!(seq_label(&15.0), "15");
+    }
 }
