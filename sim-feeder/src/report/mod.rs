@@ -669,7 +669,7 @@ mod tests {
         assert!(html.contains(
             "seq 20</b> · TRACKING · valid · e<sub>t</sub> 0.0000 · e<sub>q</sub> 10.00°"
         ));
-        assert!(html.contains("worst #1 (e_q + e_t)"));
+        assert!(html.contains("worst #1 (e_q + e_t) = 0.1745"));
         assert!(html.contains("mode COASTING → TRACKING"));
         assert!(html.contains("SPEED-style per-frame score"));
         // the true axes of every frame are drawn (solid, labelled), the estimate dashed

@@ -471,7 +471,14 @@ fn frame_card(
     range: (f64, f64),
 ) {
     let (e_t, e_q) = errors(r);
-    let why: Vec<String> = p.why.iter().map(Why::text).collect();
+    let why: Vec<String> = p
+        .why
+        .iter()
+        .map(|w| match w {
+            Why::Worst { .. } => format!("{} = {:.4}", w.text(), e_q + e_t),
+            _ => w.text(),
+        })
+        .collect();
     let _ = write!(
         h,
         "<figure class=\"frame\" id=\"frame-{seq}\"><figcaption><b>seq {seq}</b> · {mode} · {valid}{refined} · \
