@@ -72,7 +72,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     let r = &cfg.refine;
     if r.enabled {
         println!(
-            "refine     on: {}{}; {} iterations at most; depth σ {} m·z², edges σ {} px searched ±{} px every {} px; \
+            "refine     on: {}{}{}; {} iterations at most; depth σ {} m·z², edges σ {} px searched ±{} px every {} px; \
              fit gate ≥ {} depth / ≥ {} edge inliers, RMS ≤ {}σ, correction ≤ {}° / {} m; network prior σ {:?}° {:?} m; \
              covariance × {} + floor {}° / {} m",
             if r.depth_term { "depth" } else { "" },
@@ -82,6 +82,11 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
                 } else {
                     "image edges"
                 }
+            } else {
+                ""
+            },
+            if r.second_start {
+                ", retried from the last refined pose when that fails while tracking"
             } else {
                 ""
             },

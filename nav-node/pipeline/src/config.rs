@@ -121,6 +121,9 @@ pub struct RefineConfig {
     pub depth_term: bool,
     /// Use the image's edges (model silhouette and creases): fixes rotation.
     pub image_term: bool,
+    /// While tracking, retry a refinement that fails the fit gate from the last refined pose
+    /// carried to the frame (the tracker's constant-velocity prediction).
+    pub second_start: bool,
     /// Gauss-Newton iterations at most.
     pub max_iterations: u32,
     /// Depth noise along the ray: σ = depth_sigma_per_m2 · z², m (the sensor's model).
@@ -235,6 +238,7 @@ impl Default for RefineConfig {
             enabled: false,
             depth_term: true,
             image_term: true,
+            second_start: true,
             max_iterations: 10,
             depth_sigma_per_m2: 0.005,
             edge_sigma_px: 1.0,

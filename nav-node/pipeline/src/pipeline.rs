@@ -365,6 +365,7 @@ impl Pipeline {
             // only when it passes the fit gate and stays within the gate's correction limits
             // of the network's estimate
             if out.status != NAV_REFINE_OK
+                && refiner.config().second_start
                 && self.last_refined
                 && self.tracker.mode() == Mode::Tracking
                 && let Some((rp, tp)) = self.tracker.predict(t_ns)
