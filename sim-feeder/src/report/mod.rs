@@ -245,6 +245,8 @@ fn criteria_table(h: &mut String, criteria: &[CriterionResult]) {
     for c in criteria {
         let measured = match &c.undefined {
             Some(why) => format!("undefined ({})", esc(why)),
+            // counts as counts, scores with the precision of the summary table
+            None if c.value.fract() == 0.0 && c.value.abs() < 1e15 => format!("{}", c.value),
             None => format!("{:.6}", c.value),
         };
         let _ = write!(
