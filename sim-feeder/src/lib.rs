@@ -24,6 +24,7 @@ pub use nav_recording as recording;
 pub use nav_recording::camera;
 
 pub mod dataset;
+pub mod foxglove_out;
 pub mod hil;
 pub mod import;
 pub mod pose;

@@ -4,9 +4,16 @@
 //! A run ([`run_hil`]): recording (rendered into the output folder, or given) → nav-node started
 //! with the default config on a private iceoryx2 prefix (or attached) → wait for its health to
 //! say ready → lockstep replay, every pose collected and matched to the truth by seq →
-//! `poses.csv`, `metrics.json`, `report.html` (+ plots) → [`Criteria`] → exit code. If the node
-//! dies or stops answering, the harness says so (seq, last health), keeps what it collected, and
-//! fails; it never hangs (every wait has a timeout).
+//! `poses.csv`, `metrics.json`, `report.html` (+ plots), `run.mcap` → [`Criteria`] → exit code.
+//! If the node dies or stops answering, the harness says so (seq, last health), keeps what it
+//! collected, and fails; it never hangs (every wait has a timeout).
+//!
+//! `run.mcap` ([`RUN_MCAP`]) is the run on one timeline, to open in Foxglove: the recording's
+//! frames and truth and the node's poses, per-pose status and health, in the topics of
+//! [`crate::foxglove_out`], every message at its frame's exposure time (health at the exposure
+//! time of the last frame sent before it arrived). It lies beside `recording.mcap`, which stays
+//! the untouched input, and is written as `run.mcap.partial` and renamed once whole; like the
+//! other files it is written for a failed or interrupted run too, with what was collected.
 //!
 //! A campaign ([`CampaignFile`]) expands into runs ([`campaign_runs`]), one output folder each,
 //! optionally one shard of them; [`summary_table`] prints the rows and per-scenario totals.
@@ -16,6 +23,7 @@ mod criteria;
 mod faults;
 mod node;
 mod run;
+mod run_mcap;
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -27,6 +35,7 @@ pub use campaign::{CampaignEntry, CampaignFile, campaign_runs, run_name, summary
 pub use criteria::{Criteria, CriterionResult};
 pub use faults::{Fault, FaultKind, FaultPlan, FaultReport};
 pub use run::run_hil;
+pub use run_mcap::{RUN_MCAP, RUN_METADATA_NAME};
 
 use crate::run::{PoseSource, SceneOptions};
 use crate::score::{Metrics, SpeedPlus};

@@ -13,6 +13,7 @@ use super::faults::{FaultLog, FaultReport, FaultySource};
 use super::node::{
     NodeProcess, describe, health_subscriber, latest_health, private_prefix, reset_attached, status,
 };
+use super::run_mcap::{RUN_MCAP, TimedHealth, write_run_mcap};
 use super::{HilOutcome, HilRun, HilSettings, HilSource, NodeLaunch};
 use crate::recording::Recording;
 use crate::recording::source::{FrameSource, FrameStamp};
@@ -80,6 +81,15 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
     }
     let pass = error.is_none() && criteria.iter().all(|c| c.pass);
     write_poses_csv(&run.out.join("poses.csv"), &records)?;
+    let mut health = collected.health;
+    health.extend(collected.last_health.map(|h| (u64::MAX, h)));
+    write_run_mcap(
+        &run.out.join(RUN_MCAP),
+        &run.name,
+        &rec,
+        &collected.poses,
+        &health,
+    )?;
     std::fs::write(
         run.out.join("metrics.json"),
         serde_json::to_string_pretty(&metrics)? + "\n",
@@ -141,6 +151,9 @@ struct Collected {
     error: Option<String>,
     /// A fault run's sends and answers.
     fault_log: Option<FaultLog>,
+    /// The node's health messages during the run, each with the exposure time of the last
+    /// frame sent before it (0: before the first).
+    health: Vec<TimedHealth>,
 }
 
 /// Starts (or resets) the node, waits for it, replays `rec` in lockstep and stops the node;
@@ -172,8 +185,9 @@ fn drive_started(
         None => reset_attached(&node, s.ready_timeout).map(|h| last_health = Some(h)),
     };
     let deadline_misses_before = last_health.map_or(0, |h| h.deadline_misses);
+    let mut health: Vec<TimedHealth> = last_health.iter().map(|h| (0, *h)).collect();
     let (poses, summary, mut error, fault_log) = match ready {
-        Ok(()) => lockstep(rec, ipc, s, process.as_mut(), &health_sub)?,
+        Ok(()) => lockstep(rec, ipc, s, process.as_mut(), &health_sub, &mut health)?,
         Err(e) => (BTreeMap::new(), None, Some(e), None),
     };
     // the node's final health (deadline misses live there)
@@ -203,6 +217,7 @@ fn drive_started(
         deadline_misses_before,
         error,
         fault_log,
+        health,
     })
 }
 
@@ -227,6 +242,11 @@ fn start_node(
 struct Hooks<'a> {
     poses: BTreeMap<u64, PoseEstimate>,
     node: Option<&'a mut NodeProcess>,
+    /// The node's health as it comes (for `run.mcap`), tagged with the time of the last frame
+    /// sent.
+    health_sub: &'a HealthSubscriber,
+    health: &'a mut Vec<TimedHealth>,
+    last_sent_t_ns: u64,
     /// Fault runs: the frames after which the node is restarted, the log, the health
     /// subscriber to see it ready again, and how long to wait for that.
     faults: Option<FaultHooks<'a>>,
@@ -239,10 +259,19 @@ struct FaultHooks<'a> {
     ready_timeout: Duration,
 }
 
+impl Hooks<'_> {
+    fn drain_health(&mut self) {
+        while let Ok(Some(s)) = self.health_sub.receive() {
+            self.health.push((self.last_sent_t_ns, *s.payload()));
+        }
+    }
+}
+
 impl ReplayHooks for Hooks<'_> {
     fn on_pose(&mut self, pose: &PoseEstimate) {
         // a repeated frame's second answer is the rejection; the first is the one scored
         self.poses.entry(pose.seq).or_insert(*pose);
+        self.drain_health();
         if let Some(f) = self.faults.as_mut() {
             f.log.answers.push(*pose);
             f.log.answered_since_start += 1;
@@ -250,6 +279,7 @@ impl ReplayHooks for Hooks<'_> {
     }
 
     fn check_peer(&mut self) -> Result<(), String> {
+        self.drain_health();
         match self.node.as_mut() {
             Some(n) => n.check_running(),
             None => Ok(()),
@@ -257,6 +287,8 @@ impl ReplayHooks for Hooks<'_> {
     }
 
     fn after_send(&mut self, stamp: FrameStamp) -> Result<bool, String> {
+        self.last_sent_t_ns = stamp.t_ns;
+        self.drain_health();
         let Some(f) = self.faults.as_mut() else {
             return Ok(true);
         };
@@ -294,10 +326,14 @@ fn lockstep(
     s: &HilSettings,
     process: Option<&mut NodeProcess>,
     health: &HealthSubscriber,
+    timeline: &mut Vec<TimedHealth>,
 ) -> anyhow::Result<LockstepResult> {
     let mut hooks = Hooks {
         poses: BTreeMap::new(),
         node: process,
+        health_sub: health,
+        health: timeline,
+        last_sent_t_ns: 0,
         faults: s.faults.as_ref().map(|plan| FaultHooks {
             restarts: plan.restarts(),
             log: FaultLog::default(),
