@@ -35,6 +35,7 @@ pub mod scenario;
 pub mod score;
 pub mod signal;
 pub mod target_model;
+pub mod view;
 
 mod background;
 mod mesh;

@@ -4,18 +4,21 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::bail;
 use clap::Args;
 use sim_feeder::hil::{
-    CampaignFile, Criteria, FaultPlan, HilOutcome, HilRun, HilSettings, HilSource, NodeLaunch,
-    campaign_runs, run_hil, run_name, summary_table,
+    CampaignFile, Criteria, FaultPlan, HilOutcome, HilRun, HilSettings, HilSource, HilView,
+    NodeLaunch, campaign_runs, run_hil, run_name, summary_table,
 };
 use sim_feeder::run::{BackgroundChoice, PoseSource, SceneOptions};
 use sim_feeder::scenario::{DEFAULT_RATE_HZ, ScenarioKind};
+use sim_feeder::view::{DEFAULT_HOST, DEFAULT_PORT, DEFAULT_RATE_HZ as VIEW_RATE_HZ, ViewServer};
 
 use super::args::{IpcArgs, SpeedPlusArgs, default_threads, parse_shard, parse_vec3};
+use super::view::positive;
 
 #[derive(Args)]
 struct CriteriaArgs {
@@ -144,6 +147,45 @@ pub(super) struct HilArgs {
     faults: Option<PathBuf>,
     #[command(flatten)]
     ipc: IpcArgs,
+    #[command(flatten)]
+    view: HilViewArgs,
+}
+
+// `--view`: the live view of each run.
+#[derive(Args)]
+struct HilViewArgs {
+    /// Serve each run's frames, poses and health live to Foxglove (as `sim-feeder view`).
+    #[arg(long)]
+    view: bool,
+    /// Address of the live view.
+    #[arg(long, default_value = DEFAULT_HOST, requires = "view")]
+    view_host: String,
+    /// Port of the live view (0: a free one, printed).
+    #[arg(long, default_value_t = DEFAULT_PORT, requires = "view")]
+    view_port: u16,
+    /// Most images per second in the live view.
+    #[arg(long, default_value_t = VIEW_RATE_HZ, value_parser = positive, requires = "view")]
+    view_rate_hz: f64,
+    /// Before each replay, wait up to this many seconds for a Foxglove client to subscribe.
+    #[arg(long, default_value_t = 0.0, requires = "view")]
+    view_wait_s: f64,
+}
+
+impl HilViewArgs {
+    /// The server (started here: the address is printed before any run) and its settings.
+    fn start(&self) -> anyhow::Result<Option<HilView>> {
+        if !self.view {
+            return Ok(None);
+        }
+        let server = ViewServer::start(&self.view_host, self.view_port)?;
+        // printed even with --quiet: it is what the user connects to
+        eprintln!("hil: view: serving {}", server.url());
+        Ok(Some(HilView {
+            server: Arc::new(server),
+            rate_hz: self.view_rate_hz,
+            wait_for_client: Duration::from_secs_f64(self.view_wait_s.max(0.0)),
+        }))
+    }
 }
 
 pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
@@ -168,6 +210,7 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         quiet,
         threads: a.threads,
         faults,
+        view: a.view.start()?,
     };
     let mut outcomes = Vec::new();
     for (k, run) in runs.iter().enumerate() {
@@ -185,6 +228,12 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             );
             break;
         }
+    }
+    if let Some(v) = settings.view
+        && let Ok(server) = Arc::try_unwrap(v.server)
+    {
+        // the clients see the connection closed, not reset
+        server.stop();
     }
     print_summary(&a.out, &outcomes)?;
     Ok(exit_code(&outcomes))

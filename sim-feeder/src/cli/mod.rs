@@ -9,6 +9,7 @@ mod render;
 mod replay;
 mod score;
 mod target_model;
+mod view;
 
 use std::process::ExitCode;
 
@@ -46,6 +47,8 @@ enum Command {
     Score(score::ScoreArgs),
     /// Write the target mesh (built-in mock-up or an OBJ) as a binary PLY for the node's refinement.
     TargetModel(target_model::TargetModelArgs),
+    /// Serve a running node's frames, poses and health live to Foxglove (WebSocket).
+    View(view::ViewArgs),
 }
 
 impl Cli {
@@ -62,6 +65,7 @@ impl Cli {
             Command::Hil(a) => hil::run(*a, quiet),
             Command::Score(a) => score::run(a),
             Command::TargetModel(a) => target_model::run(a),
+            Command::View(a) => view::run(a, quiet),
         }
     }
 }

@@ -26,6 +26,7 @@ mod run;
 mod run_mcap;
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Duration;
 
 use nav_ipc::IpcConfig;
@@ -97,6 +98,19 @@ pub struct HilSettings {
     pub threads: usize,
     /// Faults to inject into every run (a fault campaign), `None` for none.
     pub faults: Option<FaultPlan>,
+    /// The live view of every run (`--view`), `None` for none.
+    pub view: Option<HilView>,
+}
+
+/// `hil --view`: a live view of each run's node, on a server that serves the whole command.
+#[derive(Debug, Clone)]
+pub struct HilView {
+    /// The WebSocket server and its channels.
+    pub server: Arc<crate::view::ViewServer>,
+    /// Most images per second.
+    pub rate_hz: f64,
+    /// Before each replay, the longest wait for a Foxglove client to subscribe (zero: none).
+    pub wait_for_client: Duration,
 }
 
 /// Outcome of a run.

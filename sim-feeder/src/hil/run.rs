@@ -14,7 +14,7 @@ use super::node::{
     NodeProcess, describe, health_subscriber, latest_health, private_prefix, reset_attached, status,
 };
 use super::run_mcap::{RUN_MCAP, TimedHealth, write_run_mcap};
-use super::{HilOutcome, HilRun, HilSettings, HilSource, NodeLaunch};
+use super::{HilOutcome, HilRun, HilSettings, HilSource, HilView, NodeLaunch};
 use crate::recording::Recording;
 use crate::recording::source::{FrameSource, FrameStamp};
 use crate::replay::{
@@ -23,6 +23,7 @@ use crate::replay::{
 use crate::report::write_report;
 use crate::run::RenderRun;
 use crate::score::{FrameRecord, RANGE_BIN_M, score, write_poses_csv};
+use crate::view::{ViewOptions, ViewThread};
 use nav_ipc::HealthSubscriber;
 
 /// How the error of an interrupted run starts ([`HilOutcome::interrupted`]).
@@ -186,10 +187,20 @@ fn drive_started(
     };
     let deadline_misses_before = last_health.map_or(0, |h| h.deadline_misses);
     let mut health: Vec<TimedHealth> = last_health.iter().map(|h| (0, *h)).collect();
+    let view = match (&ready, &s.view) {
+        (Ok(()), Some(v)) => start_view(v, ipc, s),
+        _ => None,
+    };
     let (poses, summary, mut error, fault_log) = match ready {
         Ok(()) => lockstep(rec, ipc, s, process.as_mut(), &health_sub, &mut health)?,
         Err(e) => (BTreeMap::new(), None, Some(e), None),
     };
+    if let Some(v) = view {
+        match v.stop() {
+            Ok(stats) => eprintln!("hil: view: {stats}"),
+            Err(e) => eprintln!("hil: view: {e:#}"),
+        }
+    }
     // the node's final health (deadline misses live there)
     std::thread::sleep(Duration::from_millis(50));
     latest_health(&health_sub, &mut last_health);
@@ -219,6 +230,35 @@ fn drive_started(
         fault_log,
         health,
     })
+}
+
+/// Starts the live view on the run's prefix and waits for a client as asked; `None` (and a
+/// warning: the view never fails a run) when it cannot start.
+fn start_view(v: &HilView, ipc: &IpcConfig, s: &HilSettings) -> Option<ViewThread> {
+    let opts = ViewOptions {
+        ipc: ipc.clone(),
+        rate_hz: v.rate_hz,
+        wait_for_node: s.ready_timeout,
+        report_every: None,
+    };
+    match ViewThread::start(v.server.clone(), opts) {
+        Ok(t) => {
+            if !v.wait_for_client.is_zero() && !v.server.wait_for_client(v.wait_for_client) {
+                eprintln!(
+                    "hil: view: no client subscribed within {:.1} s; replaying anyway",
+                    v.wait_for_client.as_secs_f64()
+                );
+            }
+            Some(t)
+        }
+        Err(e) => {
+            eprintln!(
+                "hil: view: {:#}; running without it",
+                anyhow::Error::from(e)
+            );
+            None
+        }
+    }
 }
 
 /// Spawns the node on a private prefix (unless `ipc` names one); `None` when attaching.
