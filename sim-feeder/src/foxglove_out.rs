@@ -4,8 +4,9 @@
 //! same topics in the same schemas.
 //!
 //! Every message is logged with the frame's exposure time (`t_ns`, the sensor timebase) as its
-//! log time, so a file written twice from the same run holds the same bytes (health excepted:
-//! it is published at 1 Hz of wall time, so how many messages a run has depends on its speed).
+//! log time, so the same run written twice gives the same bytes, except what the node measures
+//! on the wall clock: the latencies in `/nav/status`, and the health, published at 1 Hz of wall
+//! time (how many health messages a run has depends on its speed).
 //!
 //! | topic                      | schema                       | encoding | content                                   |
 //! |----------------------------|------------------------------|----------|-------------------------------------------|

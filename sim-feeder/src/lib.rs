@@ -6,11 +6,12 @@
 //! schemas) → [`replay`] into iceoryx2 shared memory on `nav/frames` at flight timing.
 //! [`hil`] closes the loop: it starts (or attaches to) nav-node, replays in lockstep, collects
 //! the poses, matches them to the recording's truth, scores them with [`score`] (the one scoring
-//! module, DESIGN §10), writes `poses.csv`, `metrics.json` and `report.html`, and checks the
-//! criteria; a campaign does that for many runs. [`dataset`] writes training data for `models/`
-//! from the same renderer; [`import`] turns a folder of images, depth maps and poses into a
-//! recording; [`target_model`] writes the target mesh as the PLY file the node's refinement
-//! registers against.
+//! module, DESIGN §10), writes `poses.csv`, `metrics.json`, `report.html` and `run.mcap` (the run
+//! on one timeline for Foxglove, in the topics of [`foxglove_out`]), and checks the criteria; a
+//! campaign does that for many runs. [`view`] serves the same topics live from a running node
+//! over a WebSocket. [`dataset`] writes training data for `models/` from the same renderer;
+//! [`import`] turns a folder of images, depth maps and poses into a recording; [`target_model`]
+//! writes the target mesh as the PLY file the node's refinement registers against.
 //!
 //! Public here is what the `sim-feeder` binary (its `cli` modules, one per subcommand), the
 //! tests, the benches and the other crates of the workspace use; the renderer's parts (mesh,
