@@ -241,12 +241,14 @@ struct Ports {
 }
 
 impl Ports {
-    /// Waits for the node's services (without creating any), then subscribes; `Ok(None)` when a
-    /// signal or `stop` came first.
+    /// Waits for the node's services (without creating any) and for its health publisher (not
+    /// just services a feeder or a dead node left), then subscribes; `Ok(None)` when a signal or
+    /// `stop` came first.
     fn open(opts: &ViewOptions, stop: &AtomicBool) -> Result<Option<Self>, ViewError> {
         let node = opts.ipc.node("sim-feeder-view")?;
         let services = [NAV_FRAMES_SERVICE, NAV_POSE_SERVICE, NAV_HEALTH_SERVICE];
         let start = Instant::now();
+        let mut health_service = None;
         loop {
             let mut missing = Vec::new();
             for service in services {
@@ -268,7 +270,15 @@ impl Ports {
                 }
             }
             if missing.is_empty() {
-                break;
+                let service = match health_service.take() {
+                    Some(s) => s,
+                    None => nav_ipc::health(&node)?,
+                };
+                if service.dynamic_config().number_of_publishers() > 0 {
+                    break;
+                }
+                health_service = Some(service);
+                missing.push("a publisher on nav/health (the node's)");
             }
             if start.elapsed() >= opts.wait_for_node {
                 return Err(ViewError::NoNode {

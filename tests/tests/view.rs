@@ -371,3 +371,31 @@ fn view_on_a_prefix_without_a_node_names_the_prefix_and_exits_1() {
     );
     assert!(start.elapsed() < Duration::from_secs(20));
 }
+
+#[test]
+fn view_on_a_prefix_whose_services_have_no_node_says_so_and_exits_1() {
+    // the services exist (opened here, as a feeder or a dead node would leave them), but
+    // nothing publishes health
+    let prefix = Prefix::new("view_no_publisher");
+    let node = nav_ipc::IpcConfig::with_prefix(prefix.as_str())
+        .node("view-test")
+        .unwrap();
+    let _services = (
+        nav_ipc::frames(&node).unwrap(),
+        nav_ipc::pose(&node).unwrap(),
+        nav_ipc::health(&node).unwrap(),
+    );
+    let o = Command::new(workspace_bin("sim-feeder"))
+        .args(["view", "--port", "0", "--wait-s", "0.5"])
+        .args(["--iox-prefix", prefix.as_str()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no nav-node")
+            && err.contains(prefix.as_str())
+            && err.contains("publisher on nav/health"),
+        "{err}"
+    );
+}
