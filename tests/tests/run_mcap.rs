@@ -203,3 +203,20 @@ fn a_hil_run_writes_run_mcap_with_frames_truth_poses_status_health_and_transform
     // the periodic health may be up to a second old
     assert!(h["poses_out"].as_u64().unwrap() <= FRAMES as u64, "{h}");
 }
+
+#[test]
+fn no_run_mcap_leaves_it_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = Command::new(workspace_bin("sim-feeder"))
+        .current_dir(repo())
+        .args(["--quiet", "hil", "--out"])
+        .arg(&out)
+        .args(["--scenario", "approach", "--seed", "41", "--frames", "3"])
+        .args(["--min-valid-poses", "0", "--no-run-mcap"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("poses.csv").is_file());
+    assert!(!out.join("run.mcap").exists() && !out.join("run.mcap.partial").exists());
+}

@@ -149,6 +149,10 @@ pub(super) struct HilArgs {
     ipc: IpcArgs,
     #[command(flatten)]
     view: HilViewArgs,
+    /// Do not write run.mcap (the frames, truth and the node's outputs for Foxglove: about the
+    /// recording's size again).
+    #[arg(long)]
+    no_run_mcap: bool,
 }
 
 // `--view`: the live view of each run.
@@ -211,6 +215,7 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         threads: a.threads,
         faults,
         view: a.view.start()?,
+        run_mcap: !a.no_run_mcap,
     };
     let mut outcomes = Vec::new();
     for (k, run) in runs.iter().enumerate() {

@@ -13,7 +13,8 @@
 //! [`crate::foxglove_out`], every message at its frame's exposure time (health at the exposure
 //! time of the last frame sent before it arrived). It lies beside `recording.mcap`, which stays
 //! the untouched input, and is written as `run.mcap.partial` and renamed once whole; like the
-//! other files it is written for a failed or interrupted run too, with what was collected.
+//! other files it is written for a failed or interrupted run too, with what was collected
+//! ([`HilSettings::run_mcap`] off: not at all).
 //!
 //! A campaign ([`CampaignFile`]) expands into runs ([`campaign_runs`]), one output folder each,
 //! optionally one shard of them; [`summary_table`] prints the rows and per-scenario totals.
@@ -100,6 +101,9 @@ pub struct HilSettings {
     pub faults: Option<FaultPlan>,
     /// The live view of every run (`--view`), `None` for none.
     pub view: Option<HilView>,
+    /// Write `run.mcap` (off: `--no-run-mcap`, for campaigns that cannot spare a second copy of
+    /// every recording).
+    pub run_mcap: bool,
 }
 
 /// `hil --view`: a live view of each run's node, on a server that serves the whole command.

@@ -82,15 +82,17 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
     }
     let pass = error.is_none() && criteria.iter().all(|c| c.pass);
     write_poses_csv(&run.out.join("poses.csv"), &records)?;
-    let mut health = collected.health;
-    health.extend(collected.last_health.map(|h| (u64::MAX, h)));
-    write_run_mcap(
-        &run.out.join(RUN_MCAP),
-        &run.name,
-        &rec,
-        &collected.poses,
-        &health,
-    )?;
+    if s.run_mcap {
+        let mut health = collected.health;
+        health.extend(collected.last_health.map(|h| (u64::MAX, h)));
+        write_run_mcap(
+            &run.out.join(RUN_MCAP),
+            &run.name,
+            &rec,
+            &collected.poses,
+            &health,
+        )?;
+    }
     std::fs::write(
         run.out.join("metrics.json"),
         serde_json::to_string_pretty(&metrics)? + "\n",
