@@ -203,7 +203,11 @@ fn drive_started(
             Err(e) => eprintln!("hil: view: {e:#}"),
         }
     }
-    // the node's final health (deadline misses live there)
+    // the node's final health (deadline misses live there): the newest the replay took from the
+    // subscriber for the timeline, or a newer one
+    if let Some((_, h)) = health.last() {
+        last_health = Some(*h);
+    }
     std::thread::sleep(Duration::from_millis(50));
     latest_health(&health_sub, &mut last_health);
     if fault_log.is_some() {
