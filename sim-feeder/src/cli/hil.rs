@@ -4,19 +4,22 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::bail;
 use clap::{Args, Subcommand};
 use sim_feeder::hil::{
     CAMPAIGN_RECORD_FORMAT, CampaignFile, CampaignRecord, Criteria, FaultPlan, HilOutcome, HilRun,
-    HilSettings, HilSource, NodeLaunch, campaign_runs, merge_shards, run_hil, run_name, sha256_hex,
-    shard_of, summary_table, write_campaign_report,
+    HilSettings, HilSource, HilView, NodeLaunch, campaign_runs, merge_shards, run_hil, run_name,
+    sha256_hex, shard_of, summary_table, write_campaign_report,
 };
 use sim_feeder::run::{BackgroundChoice, PoseSource, SceneOptions};
 use sim_feeder::scenario::{DEFAULT_RATE_HZ, ScenarioKind};
+use sim_feeder::view::{DEFAULT_HOST, DEFAULT_PORT, DEFAULT_RATE_HZ as VIEW_RATE_HZ, ViewServer};
 
 use super::args::{IpcArgs, SpeedPlusArgs, default_threads, parse_shard, parse_vec3};
+use super::view::positive;
 
 #[derive(Args)]
 struct CriteriaArgs {
@@ -165,6 +168,49 @@ pub(super) struct HilArgs {
     faults: Option<PathBuf>,
     #[command(flatten)]
     ipc: IpcArgs,
+    #[command(flatten)]
+    view: HilViewArgs,
+    /// Do not write run.mcap (the frames, truth and the node's outputs for Foxglove: about the
+    /// recording's size again).
+    #[arg(long)]
+    no_run_mcap: bool,
+}
+
+// `--view`: the live view of each run.
+#[derive(Args)]
+struct HilViewArgs {
+    /// Serve each run's frames, poses and health live to Foxglove (as `sim-feeder view`).
+    #[arg(long)]
+    view: bool,
+    /// Address of the live view.
+    #[arg(long, default_value = DEFAULT_HOST, requires = "view")]
+    view_host: String,
+    /// Port of the live view (0: a free one, printed).
+    #[arg(long, default_value_t = DEFAULT_PORT, requires = "view")]
+    view_port: u16,
+    /// Most images per second in the live view.
+    #[arg(long, default_value_t = VIEW_RATE_HZ, value_parser = positive, requires = "view")]
+    view_rate_hz: f64,
+    /// Before each replay, wait up to this many seconds for a Foxglove client to subscribe.
+    #[arg(long, default_value_t = 0.0, requires = "view")]
+    view_wait_s: f64,
+}
+
+impl HilViewArgs {
+    /// The server (started here: the address is printed before any run) and its settings.
+    fn start(&self) -> anyhow::Result<Option<HilView>> {
+        if !self.view {
+            return Ok(None);
+        }
+        let server = ViewServer::start(&self.view_host, self.view_port)?;
+        // printed even with --quiet: it is what the user connects to
+        eprintln!("hil: view: serving {}", server.url());
+        Ok(Some(HilView {
+            server: Arc::new(server),
+            rate_hz: self.view_rate_hz,
+            wait_for_client: Duration::from_secs_f64(self.view_wait_s.max(0.0)),
+        }))
+    }
 }
 
 pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
@@ -200,6 +246,8 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         quiet,
         threads: a.threads,
         faults,
+        view: a.view.start()?,
+        run_mcap: !a.no_run_mcap,
     };
     if let Some(r) = record.as_ref().filter(|_| runs.is_empty()) {
         eprintln!(
@@ -225,6 +273,12 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             );
             break;
         }
+    }
+    if let Some(v) = settings.view
+        && let Ok(server) = Arc::try_unwrap(v.server)
+    {
+        // the clients see the connection closed, not reset
+        server.stop();
     }
     print!("{}", summary_table(&outcomes));
     match record {

@@ -4,9 +4,17 @@
 //! A run ([`run_hil`]): recording (rendered into the output folder, or given) → nav-node started
 //! with the default config on a private iceoryx2 prefix (or attached) → wait for its health to
 //! say ready → lockstep replay, every pose collected and matched to the truth by seq →
-//! `poses.csv`, `metrics.json`, `report.html` (+ plots) → [`Criteria`] → exit code. If the node
-//! dies or stops answering, the harness says so (seq, last health), keeps what it collected, and
-//! fails; it never hangs (every wait has a timeout).
+//! `poses.csv`, `metrics.json`, `report.html` (+ plots), `run.mcap` → [`Criteria`] → exit code.
+//! If the node dies or stops answering, the harness says so (seq, last health), keeps what it
+//! collected, and fails; it never hangs (every wait has a timeout).
+//!
+//! `run.mcap` ([`RUN_MCAP`]) is the run on one timeline, to open in Foxglove: the recording's
+//! frames and truth and the node's poses, per-pose status and health, in the topics of
+//! [`crate::foxglove_out`], every message at its frame's exposure time (health at the exposure
+//! time of the last frame sent before it arrived). It lies beside `recording.mcap`, which stays
+//! the untouched input, and is written as `run.mcap.partial` and renamed once whole; like the
+//! other files it is written for a failed or interrupted run too, with what was collected
+//! ([`HilSettings::run_mcap`] off: not at all).
 //!
 //! A campaign ([`CampaignFile`]) expands into runs ([`campaign_runs`]), one output folder each,
 //! optionally one shard of them; [`summary_table`] prints the rows and per-scenario totals, and
@@ -19,8 +27,10 @@ mod faults;
 mod merge;
 mod node;
 mod run;
+mod run_mcap;
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Duration;
 
 use nav_ipc::IpcConfig;
@@ -34,6 +44,7 @@ pub use merge::{
     CAMPAIGN_JSON, CAMPAIGN_RECORD_FORMAT, CampaignRecord, merge_shards, sha256_hex, write_whole,
 };
 pub use run::run_hil;
+pub use run_mcap::{RUN_MCAP, RUN_METADATA_NAME};
 
 use crate::run::{PoseSource, SceneOptions};
 use crate::score::{Metrics, SpeedPlus};
@@ -95,6 +106,22 @@ pub struct HilSettings {
     pub threads: usize,
     /// Faults to inject into every run (a fault campaign), `None` for none.
     pub faults: Option<FaultPlan>,
+    /// The live view of every run (`--view`), `None` for none.
+    pub view: Option<HilView>,
+    /// Write `run.mcap` (off: `--no-run-mcap`, for campaigns that cannot spare a second copy of
+    /// every recording).
+    pub run_mcap: bool,
+}
+
+/// `hil --view`: a live view of each run's node, on a server that serves the whole command.
+#[derive(Debug, Clone)]
+pub struct HilView {
+    /// The WebSocket server and its channels.
+    pub server: Arc<crate::view::ViewServer>,
+    /// Most images per second.
+    pub rate_hz: f64,
+    /// Before each replay, the longest wait for a Foxglove client to subscribe (zero: none).
+    pub wait_for_client: Duration,
 }
 
 /// Outcome of a run.

@@ -142,7 +142,7 @@ impl Page<'_> {
                 "<h3>{caption}</h3><div class=\"plot\" id=\"{name}\">{s}</div>"
             );
         }
-        h.push_str("<p>Files: poses.csv, metrics.json, plots/*.svg. Units: SI in files; mm and degrees here, labelled.</p></body></html>\n");
+        h.push_str("<p>Files: poses.csv, metrics.json, plots/*.svg, run.mcap (frames, truth and the node's output on one timeline, for Foxglove). Units: SI in files; mm and degrees here, labelled.</p></body></html>\n");
         h
     }
 }
