@@ -111,10 +111,18 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     }
     let ipc = crate::node::ipc_config(&cfg);
     println!(
-        "timing     {:?} pacing, deadline {} ms, health every {} ms; {} backbone thread(s); iceoryx2 prefix {}",
+        "timing     {:?} pacing, deadline {} ms, health every {} ms, {}; {} backbone thread(s); iceoryx2 prefix {}",
         cfg.timing.pacing,
         cfg.timing.deadline_ms,
         cfg.timing.health_period_ms,
+        if cfg.timing.spin_us > 0.0 {
+            format!(
+                "frames polled {} µs before each event wait (that core busy that long after every frame)",
+                cfg.timing.spin_us
+            )
+        } else {
+            "woken by the frames event (no spin)".to_string()
+        },
         cfg.threads.backbones,
         ipc.prefix.as_deref().unwrap_or("(default)")
     );

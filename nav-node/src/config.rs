@@ -83,6 +83,12 @@ pub struct TimingConfig {
     pub health_period_ms: f64,
     /// No frame for this long sets the input-stale flag, ms.
     pub input_stale_ms: f64,
+    /// Before each event wait, poll for a frame (and a command) this long, µs: the next frame
+    /// is taken without the event's wake-up (tens of µs) when it comes within the spin. It
+    /// keeps its core busy for that long after every frame; a spin of the frame period or more
+    /// keeps it busy all the time, so give the node a core of its own (`pin_cores`). 0: no spin.
+    #[serde(default)]
+    pub spin_us: f64,
 }
 
 /// `[services]`.
@@ -269,6 +275,14 @@ impl Config {
                 }));
             }
         }
+        let spin = self.timing.spin_us;
+        if !(spin.is_finite() && (0.0..=1e6).contains(&spin)) {
+            return Err(value(nav_pipeline::config::ValueError {
+                key: "timing.spin_us",
+                value: spin.to_string(),
+                rule: "must be 0 (no spin) or a number of µs up to 1000000 (a second)",
+            }));
+        }
         check_log_level(&self.logging.level).map_err(value)?;
         Ok(())
     }
@@ -388,5 +402,31 @@ mod tests {
         let t = default_text().replace("health_period_ms = 1000.0", "health_period_ms = inf");
         let e = Config::parse(&t, p).unwrap_err().to_string();
         assert!(e.contains("`timing.health_period_ms` = inf"), "{e}");
+    }
+
+    #[test]
+    fn the_spin_is_off_by_default_and_bounded() {
+        let p = Path::new("x.toml");
+        assert_eq!(
+            Config::parse(&default_text(), p).unwrap().timing.spin_us,
+            0.0
+        );
+        // a config from before the key has no spin
+        let old = default_text().replace("spin_us = 0.0", "");
+        assert_eq!(Config::parse(&old, p).unwrap().timing.spin_us, 0.0);
+        let spin = |v: &str| {
+            let t = default_text().replace("spin_us = 0.0", &format!("spin_us = {v}"));
+            Config::parse(&t, p)
+                .map(|c| c.timing.spin_us)
+                .map_err(|e| e.to_string())
+        };
+        assert_eq!(spin("150.0"), Ok(150.0));
+        for bad in ["-1.0", "2e6", "nan"] {
+            let e = spin(bad).unwrap_err();
+            assert!(
+                e.contains("`timing.spin_us`") && e.contains("up to 1000000"),
+                "{bad}: {e}"
+            );
+        }
     }
 }

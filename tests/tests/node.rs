@@ -154,10 +154,12 @@ fn replaying_twice_through_the_real_node_gives_the_same_pose_stream_on_one_and_t
     let dir = tempfile::tempdir().unwrap();
     let rec = recording(dir.path(), N);
     let mut streams = Vec::new();
-    for (i, threads) in [
-        ("1", "backbones = 1"),
-        ("1b", "backbones = 1"),
-        ("2", "backbones = 2"),
+    // the last: frames taken by the `spin_us` poll instead of the event
+    for (i, threads, spin) in [
+        ("1", "backbones = 1", "spin_us = 0.0"),
+        ("1b", "backbones = 1", "spin_us = 0.0"),
+        ("2", "backbones = 2", "spin_us = 0.0"),
+        ("1s", "backbones = 1", "spin_us = 5000.0"),
     ] {
         let prefix = Prefix::new(&format!("det{i}"));
         let cfg = config(
@@ -166,6 +168,7 @@ fn replaying_twice_through_the_real_node_gives_the_same_pose_stream_on_one_and_t
             &[
                 ("backbones = 1", threads),
                 ("pacing = \"realtime\"", "pacing = \"lockstep\""),
+                ("spin_us = 0.0", spin),
             ],
         );
         let _node = start_node(&cfg, prefix.as_str());
@@ -185,6 +188,7 @@ fn replaying_twice_through_the_real_node_gives_the_same_pose_stream_on_one_and_t
     }
     assert_eq!(streams[0], streams[1], "two runs of the node differ");
     assert_eq!(streams[0], streams[2], "1 and 2 backbone threads differ");
+    assert_eq!(streams[0], streams[3], "the spinning node differs");
 }
 
 #[test]

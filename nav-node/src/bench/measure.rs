@@ -70,6 +70,13 @@ pub struct Report {
     /// Transport send → receive with a spinning receiver (the hand-off alone), when measured.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub transport_polling: Option<Total>,
+    /// Transport send → receive with the config's `[timing] spin_us` poll before the event
+    /// wait (frames every 2 ms), when measured with a spin configured.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub transport_spin: Option<Total>,
+    /// The spin of `transport_spin`, µs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub transport_spin_us: Option<f64>,
     /// CPU time of the whole process per measured frame (all threads), µs.
     pub cpu_us_per_frame: f64,
     /// Peak resident set size of the process, KiB (it includes `frames_bytes`).
@@ -196,6 +203,8 @@ pub fn measure(
         threads,
         transport: None,
         transport_polling: None,
+        transport_spin: None,
+        transport_spin_us: None,
         cpu_us_per_frame,
         peak_rss_kib: peak_rss_kib(),
         frames_bytes: set.frames.iter().map(|(_, p)| p.len() as u64).sum(),

@@ -100,8 +100,14 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     let mut report = measure(pipeline, cfg.threads.backbones, &manifest, &set, frames)?;
     if a.transport {
         let n = a.frames.clamp(1, 2000);
-        report.transport = Some(transport::transport(&cfg, n, false)?);
-        report.transport_polling = Some(transport::transport(&cfg, n, true)?);
+        use transport::Wake;
+        report.transport = Some(transport::transport(&cfg, n, Wake::Event)?);
+        report.transport_polling = Some(transport::transport(&cfg, n, Wake::Poll)?);
+        if cfg.timing.spin_us > 0.0 {
+            let spin = std::time::Duration::from_secs_f64(cfg.timing.spin_us * 1e-6);
+            report.transport_spin = Some(transport::transport(&cfg, n, Wake::SpinThenEvent(spin))?);
+            report.transport_spin_us = Some(cfg.timing.spin_us);
+        }
     }
     let period_us = a.period_ms.unwrap_or(cfg.timing.deadline_ms) * 1e3;
     report.budget = Some(budget::budget(&report, period_us));

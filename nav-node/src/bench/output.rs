@@ -43,9 +43,14 @@ pub fn print_report(report: &Report, manifest: &Manifest) {
         "  {:<16} {:>8} {:>8} {:>8} {:>8}",
         "total", t.p50_us, t.p99_us, t.p999_us, t.max_us
     );
+    let spin = format!(
+        "spin {} µs, then event wake-up",
+        report.transport_spin_us.unwrap_or(0.0)
+    );
     for (t, how) in [
         (&report.transport, "event wake-up"),
         (&report.transport_polling, "receiver spinning"),
+        (&report.transport_spin, spin.as_str()),
     ] {
         if let Some(t) = t {
             println!(

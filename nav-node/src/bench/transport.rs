@@ -10,11 +10,20 @@ use super::measure::{Total, total};
 use crate::config::Config;
 use crate::sys::monotonic_ns;
 
-/// Send → receive latency of default-geometry frames between two threads over iceoryx2: the
-/// receiver woken by the frames event as the node is (`poll` false), or spinning on the
-/// subscriber (`poll` true: the shared-memory hand-off alone, for the budget; the node never
-/// spins).
-pub fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Total> {
+/// How the receiver waits for the next frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Wake {
+    /// Woken by the frames event, as the node is by default.
+    Event,
+    /// Spinning on the subscriber: the shared-memory hand-off alone.
+    Poll,
+    /// Polling the subscriber this long first, then the event: the node with `[timing] spin_us`.
+    SpinThenEvent(Duration),
+}
+
+/// Send → receive latency of default-geometry frames between two threads over iceoryx2, the
+/// receiver waiting as `wake` says. The sender sends one frame every 2 ms.
+pub fn transport(cfg: &Config, frames: usize, wake: Wake) -> anyhow::Result<Total> {
     fn fail(what: &str, e: impl std::error::Error + Send + Sync + 'static) -> anyhow::Error {
         anyhow::Error::new(e).context(format!("transport bench: {what} on `{NAV_FRAMES_SERVICE}`"))
     }
@@ -22,7 +31,12 @@ pub fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Tota
     const GAP: Duration = Duration::from_millis(2);
     let sent = frames + 10;
     let wait = GAP * sent as u32 + Duration::from_secs(10);
-    let ipc = IpcConfig::with_prefix(format!("nav_bench_{}_{}", std::process::id(), poll as u8));
+    let tag = match wake {
+        Wake::Event => 0,
+        Wake::Poll => 1,
+        Wake::SpinThenEvent(_) => 2,
+    };
+    let ipc = IpcConfig::with_prefix(format!("nav_bench_{}_{tag}", std::process::id()));
     let set = FrameSet::synthetic(cfg, 1)?;
     let (h0, payload) = set.frames[0].clone();
     let node = ipc.node("nav-bench")?;
@@ -62,14 +76,36 @@ pub fn transport(cfg: &Config, frames: usize, poll: bool) -> anyhow::Result<Tota
     let mut lat = Vec::with_capacity(sent);
     let deadline = Instant::now() + wait;
     while lat.len() < sent && Instant::now() < deadline {
-        if poll {
-            std::hint::spin_loop();
-        } else {
-            let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+        match wake {
+            Wake::Poll => std::hint::spin_loop(),
+            Wake::Event => {
+                let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+            }
+            Wake::SpinThenEvent(spin) => {
+                // as the node's loop: poll for the spin, then wait for the event
+                let until = Instant::now() + spin;
+                let mut came = false;
+                while Instant::now() < until {
+                    if let Some(s) = sub.receive().map_err(|e| fail("receive", e))? {
+                        let now = monotonic_ns();
+                        lat.push((now.saturating_sub(s.user_header().t_ns) / 1000) as u32);
+                        came = true;
+                        break;
+                    }
+                    std::hint::spin_loop();
+                }
+                if !came {
+                    let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+                }
+            }
         }
         while let Some(s) = sub.receive().map_err(|e| fail("receive", e))? {
             let now = monotonic_ns();
             lat.push((now.saturating_sub(s.user_header().t_ns) / 1000) as u32);
+        }
+        if let Wake::SpinThenEvent(_) = wake {
+            // after the frame, as the node does: the events of frames taken by the spin
+            let _ = listener.try_wait(|_| {});
         }
     }
     sender

@@ -84,6 +84,7 @@ pub fn checked_ipc_config(cfg: &Config) -> anyhow::Result<IpcConfig> {
 }
 
 type Frames = iceoryx2::port::subscriber::Subscriber<nav_ipc::Ipc, [u8], FrameHeader>;
+type FrameSample = iceoryx2::sample::Sample<nav_ipc::Ipc, [u8], FrameHeader>;
 type Server = iceoryx2::port::server::Server<nav_ipc::Ipc, CommandRequest, (), CommandResponse, ()>;
 
 /// The node's ports on its four services.
@@ -137,10 +138,45 @@ impl Ports {
         })
     }
 
-    /// Frames: every one in lockstep, the newest in realtime (the older ones counted).
-    fn serve_frames(&self, task: &mut NodeTask, pacing: Pacing) -> Result<(), NodeError> {
+    /// Polls for a frame for up to `limit` (and, now and then, for a command): the frame, or
+    /// whether a command came. Taking the frame here, not only seeing it, is what saves the
+    /// wake-up: a second look costs as much again.
+    fn spin_for_input(&self, limit: Duration) -> (Option<FrameSample>, bool) {
+        let until = Instant::now() + limit;
+        for k in 0u32.. {
+            match self.frames.receive() {
+                Ok(Some(s)) => return (Some(s), false),
+                Ok(None) => {}
+                Err(e) => {
+                    tracing::warn!("{NAV_FRAMES_SERVICE}: receive failed: {e}");
+                    return (None, false);
+                }
+            }
+            if k % 256 == 255 && self.server.has_requests().unwrap_or(false) {
+                return (None, true);
+            }
+            if Instant::now() >= until {
+                break;
+            }
+            std::hint::spin_loop();
+        }
+        (None, false)
+    }
+
+    /// Frames: every one in lockstep, the newest in realtime (the older ones counted); `first`
+    /// is one already taken.
+    fn serve_frames(
+        &self,
+        task: &mut NodeTask,
+        pacing: Pacing,
+        mut first: Option<FrameSample>,
+    ) -> Result<(), NodeError> {
         loop {
-            let mut sample = match self.frames.receive() {
+            let taken = match first.take() {
+                Some(s) => Ok(Some(s)),
+                None => self.frames.receive(),
+            };
+            let mut sample = match taken {
                 Ok(Some(s)) => s,
                 Ok(None) => return Ok(()),
                 Err(e) => {
@@ -207,6 +243,19 @@ impl Ports {
     }
 }
 
+/// One wait of the waitset (its events are the listeners' and the signals); true when a
+/// signal asks the node to stop.
+fn wait_stopped(
+    waitset: &iceoryx2::waitset::WaitSet<nav_ipc::Ipc>,
+    timeout: Duration,
+) -> Result<bool, NodeError> {
+    match waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout) {
+        Ok(WaitSetRunResult::TerminationRequest) | Ok(WaitSetRunResult::Interrupt) => Ok(true),
+        Ok(_) => Ok(false),
+        Err(e) => Err(waitset_err("wait")(e.into())),
+    }
+}
+
 /// Runs the node until SIGINT/SIGTERM.
 pub fn run(cfg: &Config, pipeline: Pipeline) -> Result<(), NodeError> {
     let ipc = ipc_config(cfg);
@@ -235,20 +284,35 @@ pub fn run(cfg: &Config, pipeline: Pipeline) -> Result<(), NodeError> {
         prefix = ipc.prefix.as_deref().unwrap_or("(iceoryx2 default)"),
         "nav-node ready: subscribed to {NAV_FRAMES_SERVICE}, publishing {NAV_POSE_SERVICE} and {NAV_HEALTH_SERVICE}, serving {NAV_COMMAND_SERVICE}"
     );
+    let spin = Duration::from_secs_f64(cfg.timing.spin_us * 1e-6);
     loop {
         let timeout = next_health
             .saturating_duration_since(Instant::now())
             .min(poll);
-        match waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
-        {
-            Ok(WaitSetRunResult::TerminationRequest) | Ok(WaitSetRunResult::Interrupt) => break,
-            Ok(_) => {}
-            Err(e) => return Err(waitset_err("wait")(e.into())),
+        // `[timing] spin_us`: a frame that comes within the spin is served at once, without
+        // the event's wake-up; the events are drained and the signals looked at after it
+        let (first, command) = if spin.is_zero() {
+            (None, false)
+        } else {
+            ports.spin_for_input(spin.min(timeout))
+        };
+        let spun = first.is_some() || command;
+        if !spun && wait_stopped(&waitset, timeout)? {
+            break;
         }
-        let _ = ports.frames_listener.try_wait(|_| {});
-        let _ = ports.command_listener.try_wait(|_| {});
-        ports.serve_frames(&mut task, cfg.timing.pacing)?;
+        if !spun {
+            let _ = ports.frames_listener.try_wait(|_| {});
+            let _ = ports.command_listener.try_wait(|_| {});
+        }
+        ports.serve_frames(&mut task, cfg.timing.pacing, first)?;
         ports.serve_commands(&mut task);
+        if spun {
+            let _ = ports.frames_listener.try_wait(|_| {});
+            let _ = ports.command_listener.try_wait(|_| {});
+            if wait_stopped(&waitset, Duration::ZERO)? {
+                break;
+            }
+        }
         let c = task.counters();
         if c.frames_in >= next_report {
             tracing::info!(
