@@ -41,7 +41,9 @@ pub use proto::RawImageView;
 pub use reader::{FrameIter, RecordedFrame, Recording};
 pub use verify::{Integrity, verify_bytes};
 #[cfg(feature = "writer")]
-pub use writer::RecordingWriter;
+pub use writer::{
+    RecordingWriter, calibration as foxglove_calibration, timestamp as foxglove_timestamp,
+};
 
 /// `FILE.partial` beside `FILE`: where a writer works until the file is complete.
 pub fn partial_path(path: &std::path::Path) -> std::path::PathBuf {

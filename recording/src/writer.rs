@@ -15,11 +15,13 @@ use crate::camera::{CameraModel, Intrinsics};
 use crate::pose::Pose;
 use crate::*;
 
-pub(super) fn timestamp(t_ns: u64) -> Timestamp {
+/// The Foxglove timestamp of `t_ns` (seconds and nanoseconds).
+pub fn timestamp(t_ns: u64) -> Timestamp {
     Timestamp::new((t_ns / 1_000_000_000) as u32, (t_ns % 1_000_000_000) as u32)
 }
 
-fn calibration(k: &Intrinsics, t_ns: u64) -> CameraCalibration {
+/// The Foxglove calibration message of a pinhole camera without distortion, frame `camera`.
+pub fn calibration(k: &Intrinsics, t_ns: u64) -> CameraCalibration {
     CameraCalibration {
         timestamp: Some(timestamp(t_ns)),
         frame_id: CAMERA_FRAME_ID.into(),

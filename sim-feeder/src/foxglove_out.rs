@@ -35,14 +35,14 @@ use std::sync::Arc;
 use foxglove::bytes::BufMut;
 use foxglove::messages::{
     ArrowPrimitive, CameraCalibration, Color, FrameTransform, Pose as FgPose, PoseInFrame,
-    Quaternion, RawImage, SceneEntity, SceneUpdate, Timestamp, Vector3,
+    Quaternion, RawImage, SceneEntity, SceneUpdate, Vector3,
 };
 use foxglove::{Channel, Context, Encode, Schema};
 use nav_msgs::*;
 use serde::Serialize;
 use serde_json::{Value, json};
 
-use crate::camera::{CameraModel, Intrinsics};
+use crate::camera::CameraModel;
 use crate::pose::Pose;
 use crate::recording::{
     CAMERA_FRAME_ID, TOPIC_DEPTH, TOPIC_DEPTH_CALIBRATION, TOPIC_RGB, TOPIC_RGB_CALIBRATION,
@@ -447,26 +447,10 @@ impl Encode for HealthStatus {
     }
 }
 
-/// A foxglove timestamp of `t_ns`.
-pub fn timestamp(t_ns: u64) -> Timestamp {
-    Timestamp::new((t_ns / 1_000_000_000) as u32, (t_ns % 1_000_000_000) as u32)
-}
+/// A foxglove timestamp of `t_ns` (the recording writer's, so the two files agree).
+pub use nav_recording::foxglove_timestamp as timestamp;
 
-fn calibration(k: &Intrinsics, t_ns: u64) -> CameraCalibration {
-    CameraCalibration {
-        timestamp: Some(timestamp(t_ns)),
-        frame_id: CAMERA_FRAME_ID.into(),
-        width: k.width,
-        height: k.height,
-        distortion_model: "plumb_bob".into(),
-        d: vec![0.0; 5],
-        k: k.k().to_vec(),
-        r: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        p: vec![
-            k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
-        ],
-    }
-}
+use nav_recording::foxglove_calibration as calibration;
 
 fn fg_pose(q: [f64; 4], t: [f64; 3]) -> FgPose {
     FgPose {
