@@ -12,8 +12,8 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     // what `run` refuses before it starts, refused here with the same message
     crate::node::checked_ipc_config(&cfg)?;
     crate::realtime::check_cores(&cfg)?;
-    println!("config     {}", cfg.path.display());
-    println!(
+    outln!("config     {}", cfg.path.display());
+    outln!(
         "manifest   {} (model id {:016x}, {} parameters)",
         manifest.path.display(),
         manifest.model_id,
@@ -30,7 +30,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
             .iter()
             .map(|t| format!("{} {:?}", t.name, t.shape))
             .collect();
-        println!(
+        outln!(
             "  {name:<10} {} sha256 ok; in {}; out {}; {:.1} MFLOP",
             f.file,
             ins.join(", "),
@@ -39,20 +39,25 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
         );
     }
     match &manifest.target {
-        Some(t) => println!(
+        Some(t) => outln!(
             "  {:<10} {} sha256 ok; mesh {} at scale {}, {} vertices, {} faces",
-            "target", t.file, t.mesh, t.scale, t.vertices, t.faces
+            "target",
+            t.file,
+            t.mesh,
+            t.scale,
+            t.vertices,
+            t.faces
         ),
-        None => println!("  {:<10} none (refinement needs one)", "target"),
+        None => outln!("  {:<10} none (refinement needs one)", "target"),
     }
-    println!(
+    outln!(
         "camera     rgb {}x{}, depth {}x{} (matches the model inputs)",
         cfg.camera.rgb_width,
         cfg.camera.rgb_height,
         cfg.camera.depth_width,
         cfg.camera.depth_height
     );
-    println!(
+    outln!(
         "gate       tau_orth {}, tau_det {}, motion gate {} ({} deg/s + {} deg, {} m/s + {} m)",
         cfg.gate.tau_orth,
         cfg.gate.tau_det,
@@ -62,7 +67,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
         cfg.gate.max_speed_m_s,
         cfg.gate.motion_margin_m
     );
-    println!(
+    outln!(
         "tracker    acquire {} frames, LOST after {} rejects or a {} ms gap, {} recompute(s)",
         cfg.tracker.acquire_frames,
         cfg.tracker.max_consecutive_rejects,
@@ -71,7 +76,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     );
     let r = &cfg.refine;
     if r.enabled {
-        println!(
+        outln!(
             "refine     on: {}{}{}; {} iterations at most; depth σ {} m·z², edges σ {} px searched ±{} px every {} px; \
              fit gate ≥ {} depth / ≥ {} edge inliers, RMS ≤ {}σ, correction ≤ {}° / {} m; network prior σ {:?}° {:?} m; \
              covariance × {} + floor {}° / {} m",
@@ -107,10 +112,10 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
             r.covariance_floor_t_m
         );
     } else {
-        println!("refine     off: the network's poses are published, with its measured covariance");
+        outln!("refine     off: the network's poses are published, with its measured covariance");
     }
     let ipc = crate::node::ipc_config(&cfg);
-    println!(
+    outln!(
         "timing     {:?} pacing, deadline {} ms, health every {} ms, {}; {} backbone thread(s); iceoryx2 prefix {}",
         cfg.timing.pacing,
         cfg.timing.deadline_ms,
@@ -127,7 +132,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
         ipc.prefix.as_deref().unwrap_or("(default)")
     );
     let rt = &cfg.realtime;
-    println!(
+    outln!(
         "realtime   mlockall {}, {}, pin cores {:?}; when refused: {:?}",
         if rt.mlockall { "on" } else { "off" },
         match rt.sched_fifo_priority {
@@ -140,15 +145,15 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     // the budget: load the models and time each stage on synthetic frames
     let pipeline = crate::build_pipeline(&cfg, &manifest)?;
     let report = crate::bench::check_budget(&cfg, &manifest, pipeline, 30)?;
-    println!(
+    outln!(
         "budget     per-stage latency over 30 frames after warm-up (p50 / p99 µs), deadline {} ms:",
         cfg.timing.deadline_ms
     );
     for s in &report.stages {
-        println!("  {:<16} {:>8} / {:>8}", s.name, s.p50_us, s.p99_us);
+        outln!("  {:<16} {:>8} / {:>8}", s.name, s.p50_us, s.p99_us);
     }
     let margin = cfg.timing.deadline_ms * 1000.0 - report.total.p99_us as f64;
-    println!(
+    outln!(
         "  {:<16} {:>8} / {:>8}   margin to the deadline at p99: {:.0} µs ({:.0} %)",
         "total",
         report.total.p50_us,

@@ -20,6 +20,15 @@ use crate::config::{Config, LogFormat};
 #[global_allocator]
 static ALLOC: sys::CountingAlloc = sys::CountingAlloc;
 
+/// `println!` that carries on when stdout is closed (`nav-node check ... | head`): the exit code
+/// matters more than lines nobody reads, and a panic on a broken pipe helps no one.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
 mod bench;
 mod check;
 mod config;

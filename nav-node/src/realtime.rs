@@ -77,7 +77,7 @@ pub fn check_cores(cfg: &Config) -> anyhow::Result<()> {
         Some(r) if cfg.realtime.on_failure == OnFailure::Stop => Err(stop_error(cfg, r)),
         _ => {
             for r in &refused {
-                println!("warning    {r} (run warns and goes on without it)");
+                outln!("warning    {r} (run warns and goes on without it)");
             }
             Ok(())
         }

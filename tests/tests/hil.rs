@@ -28,8 +28,8 @@ fn metrics(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
 
-/// With refinement the committed flight model reaches 1.98° and e_t 0.0057 on this short held-out
-/// run (seed 41, 40 frames, the far start of the approach: 30 % of the poses refined; the run
+/// With refinement the committed flight model reaches 2.04° and e_t 0.0053 on this short held-out
+/// run (seed 41, 40 frames, the far start of the approach: 32.5 % of the poses refined; the run
 /// is deterministic); the network alone 2.55° / 0.0100. The bounds leave room for float
 /// differences between CPUs, not for a regression of the chain: losing the refinement fails the
 /// e_t bound, an untrained model scores above 15°.
@@ -583,4 +583,31 @@ fn the_fault_campaign_passes_and_accounts_for_every_frame() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(2), "{stdout}");
     assert!(stdout.contains("fault_recovery_frames"), "{stdout}");
+}
+
+#[test]
+fn a_closed_stdout_does_not_stop_a_run_or_change_its_exit_code() {
+    // `sim-feeder hil ... | head -1`: the summary goes nowhere; the evidence and the verdict
+    // must not (println! would panic on the broken pipe and exit 101)
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut child = Command::new(workspace_bin("sim-feeder"))
+        .current_dir(repo())
+        .args(["--quiet", "hil", "--scenario", "tumble", "--seed", "5"])
+        .args(["--frames", "6", "--max-e-q-deg", "0.000001", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "a failed criterion, not a panic: {err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.join("report.html").is_file() && out.join("metrics.json").is_file());
 }

@@ -120,7 +120,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     }
     let holds = report.budget.as_ref().is_none_or(|b| b.holds);
     if a.json {
-        println!("{}", serde_json::to_string(&report)?);
+        outln!("{}", serde_json::to_string(&report)?);
     } else {
         output::print_report(&report, &manifest);
     }

@@ -6,13 +6,13 @@ use super::measure::Report;
 
 /// Prints `report` as the table engineers read.
 pub fn print_report(report: &Report, manifest: &Manifest) {
-    println!(
+    outln!(
         "nav-node bench: {} frames, {} backbone thread(s), model {}",
         report.frames,
         report.threads,
         manifest.path.display()
     );
-    println!(
+    outln!(
         "  frames: {}, {} pass(es); {} valid poses, {} frames rejected, {} gate rejects",
         report.source,
         report.passes,
@@ -20,9 +20,15 @@ pub fn print_report(report: &Report, manifest: &Manifest) {
         report.rejected_frames,
         report.gate_rejects
     );
-    println!(
+    outln!(
         "  {:<16} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
-        "stage", "p50 µs", "p99 µs", "p99.9 µs", "max µs", "MFLOP", "GFLOP/s"
+        "stage",
+        "p50 µs",
+        "p99 µs",
+        "p99.9 µs",
+        "max µs",
+        "MFLOP",
+        "GFLOP/s"
     );
     for s in &report.stages {
         let (mflop, rate) = if s.flops > 0 {
@@ -33,15 +39,25 @@ pub fn print_report(report: &Report, manifest: &Manifest) {
         } else {
             (String::new(), String::new())
         };
-        println!(
+        outln!(
             "  {:<16} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9}",
-            s.name, s.p50_us, s.p99_us, s.p999_us, s.max_us, mflop, rate
+            s.name,
+            s.p50_us,
+            s.p99_us,
+            s.p999_us,
+            s.max_us,
+            mflop,
+            rate
         );
     }
     let t = &report.total;
-    println!(
+    outln!(
         "  {:<16} {:>8} {:>8} {:>8} {:>8}",
-        "total", t.p50_us, t.p99_us, t.p999_us, t.max_us
+        "total",
+        t.p50_us,
+        t.p99_us,
+        t.p999_us,
+        t.max_us
     );
     let spin = format!(
         "spin {} µs, then event wake-up",
@@ -53,13 +69,17 @@ pub fn print_report(report: &Report, manifest: &Manifest) {
         (&report.transport_spin, spin.as_str()),
     ] {
         if let Some(t) = t {
-            println!(
+            outln!(
                 "  {:<16} {:>8} {:>8} {:>8} {:>8}   send → receive, {how}",
-                "transport", t.p50_us, t.p99_us, t.p999_us, t.max_us
+                "transport",
+                t.p50_us,
+                t.p99_us,
+                t.p999_us,
+                t.max_us
             );
         }
     }
-    println!(
+    outln!(
         "  CPU {:.0} µs per frame (all threads), peak RSS {:.1} MiB ({:.1} MiB of it the bench's \
          frames), model files {:.2} MB",
         report.cpu_us_per_frame,
@@ -68,20 +88,24 @@ pub fn print_report(report: &Report, manifest: &Manifest) {
         report.model_bytes as f64 / 1e6
     );
     if let Some(p) = &report.peak {
-        println!(
+        outln!(
             "  backbones reach {:.1} % of the told peak of {} GFLOP/s",
             100.0 * p.backbone_fraction,
             p.peak_gflops
         );
     }
     if let Some(nodes) = &report.nodes {
-        println!("  nodes (tract's optimised graphs, zero inputs; those ≥ 2 % of their stage):");
-        println!(
+        outln!("  nodes (tract's optimised graphs, zero inputs; those ≥ 2 % of their stage):");
+        outln!(
             "    {:<10} {:>8} {:>6}  {:<18} {:<44} detail",
-            "model", "p50 µs", "share", "operator", "node"
+            "model",
+            "p50 µs",
+            "share",
+            "operator",
+            "node"
         );
         for n in nodes.iter().filter(|n| n.share >= 0.02) {
-            println!(
+            outln!(
                 "    {:<10} {:>8.1} {:>5.1}%  {:<18} {:<44} {}",
                 n.stage,
                 n.p50_us,
@@ -99,7 +123,7 @@ pub fn print_report(report: &Report, manifest: &Manifest) {
             .filter(|(_, f)| *f >= 0.001)
             .map(|(n, f)| format!("{n} {:.1} %", 100.0 * f))
             .collect();
-        println!(
+        outln!(
             "  budget: period {:.1} ms; p99.9 per stage: {}; margin {:.0} µs ({:.0} %): {}",
             b.period_us / 1e3,
             stages.join(", "),

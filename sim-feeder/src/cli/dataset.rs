@@ -63,7 +63,7 @@ pub(super) fn run_dataset(a: DatasetArgs, quiet: bool) -> anyhow::Result<ExitCod
     let start = std::time::Instant::now();
     let n = write_dataset(&a.out, &spec, a.threads, a.force, quiet)?;
     let s = start.elapsed().as_secs_f64();
-    println!(
+    outln!(
         "dataset {}: {n} frames ({} singles, {} sequences of {}) in {s:.1} s ({:.0} frames/s)",
         a.out.display(),
         spec.singles,
@@ -76,7 +76,7 @@ pub(super) fn run_dataset(a: DatasetArgs, quiet: bool) -> anyhow::Result<ExitCod
 
 pub(super) fn run_import(a: ImportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     let s = import_folder(&a.dir, &a.out, a.force, quiet)?;
-    println!(
+    outln!(
         "imported {} frames ({}x{}, depth {}x{}) into {}; {} non-finite depth values written as 0",
         s.frames,
         s.camera.rgb.width,

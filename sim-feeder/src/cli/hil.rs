@@ -280,7 +280,7 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         // the clients see the connection closed, not reset
         server.stop();
     }
-    print!("{}", summary_table(&outcomes));
+    out!("{}", summary_table(&outcomes));
     match record {
         Some(mut r) => {
             r.outcomes = outcomes;
@@ -289,7 +289,7 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         }
         None => {
             if let Some(o) = outcomes.first() {
-                println!("report: {}", o.out.join("report.html").display());
+                outln!("report: {}", o.out.join("report.html").display());
             }
             Ok(exit_code(&outcomes))
         }
@@ -302,8 +302,8 @@ fn write_campaign(out: &std::path::Path, r: &CampaignRecord) -> anyhow::Result<(
         .map_err(|e| anyhow::anyhow!("output folder {}: {e}", out.display()))?;
     let json = r.write(out)?;
     let report = write_campaign_report(out, r)?;
-    println!("campaign summary: {}", json.display());
-    println!("campaign report: {}", report.display());
+    outln!("campaign summary: {}", json.display());
+    outln!("campaign report: {}", report.display());
     Ok(())
 }
 
@@ -319,7 +319,7 @@ fn merge(m: &MergeArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let record = merge_shards(&m.shards)?;
-    print!("{}", summary_table(&record.outcomes));
+    out!("{}", summary_table(&record.outcomes));
     write_campaign(&m.out, &record)?;
     Ok(exit_code(&record.outcomes))
 }

@@ -21,14 +21,14 @@ pub(super) fn run(a: InfoArgs) -> anyhow::Result<ExitCode> {
     let rec = Recording::open(&a.recording)?;
     let i = rec.info();
     let c = rec.camera();
-    println!("recording  {}", a.recording.display());
-    println!("frames     {}", rec.frame_count());
-    println!("source     {} `{}` seed {}", i.source, i.scenario, i.seed);
-    println!("rate       {} Hz", i.rate_hz);
-    println!("background {}", i.background);
-    println!("sun        {:?}", i.sun_dir);
-    println!("target     {}", i.target);
-    println!(
+    outln!("recording  {}", a.recording.display());
+    outln!("frames     {}", rec.frame_count());
+    outln!("source     {} `{}` seed {}", i.source, i.scenario, i.seed);
+    outln!("rate       {} Hz", i.rate_hz);
+    outln!("background {}", i.background);
+    outln!("sun        {:?}", i.sun_dir);
+    outln!("target     {}", i.target);
+    outln!(
         "camera     rgb {}x{} fx {:.2} fy {:.2} cx {:.2} cy {:.2}; depth {}x{} ({:.1} deg horizontal)",
         c.rgb.width,
         c.rgb.height,
@@ -41,7 +41,7 @@ pub(super) fn run(a: InfoArgs) -> anyhow::Result<ExitCode> {
         c.rgb.hfov_deg()
     );
     for (k, v) in &i.extra {
-        println!("{k:<10} {v}");
+        outln!("{k:<10} {v}");
     }
     if a.verify {
         verify(&rec)?;
@@ -54,7 +54,7 @@ pub(super) fn run(a: InfoArgs) -> anyhow::Result<ExitCode> {
 fn verify(rec: &Recording) -> anyhow::Result<()> {
     let integrity = rec.verify_integrity()?;
     let said = |checked: bool| if checked { "matches" } else { "not stored" };
-    println!(
+    outln!(
         "integrity  {} messages; chunk CRCs match; data-section CRC {}; summary CRC {}",
         integrity.messages,
         said(integrity.data_crc_checked),
@@ -68,7 +68,7 @@ fn verify(rec: &Recording) -> anyhow::Result<()> {
         last = f.t_ns;
         truth += f.truth.is_some() as u64;
     }
-    println!(
+    outln!(
         "verified   {n} frames, {truth} with truth, t {} .. {} ns",
         first.unwrap_or(0),
         last

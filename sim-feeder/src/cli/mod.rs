@@ -1,6 +1,23 @@
 //! The command line of DESIGN §11: one module per subcommand (group), each with its arguments
 //! and the function that runs it; [`args`] holds what several share.
 
+/// `println!` that carries on when stdout is closed (`sim-feeder hil ... | head`): the files written and
+/// the exit code matter more than lines nobody reads, and a panic on a broken pipe helps no one.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// `print!` that carries on when stdout is closed (see `outln!`).
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($t)*);
+    }};
+}
+
 mod args;
 mod dataset;
 mod hil;

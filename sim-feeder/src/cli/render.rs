@@ -97,7 +97,7 @@ pub(super) fn run(a: RenderArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         }
         r => r?,
     };
-    println!(
+    outln!(
         "rendered {} frames ({}, seed {}, {} background) to {} in {:.2} s: {:.0} frames/s on {} thread(s)",
         s.frames,
         run.info.scenario,

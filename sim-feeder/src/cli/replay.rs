@@ -66,9 +66,9 @@ pub(super) fn run(a: ReplayArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     // the errors name the recording, the frame or the service themselves
     let s = replay(source, &opts)?;
     if a.json {
-        println!("{}", serde_json::to_string(&s)?);
+        outln!("{}", serde_json::to_string(&s)?);
     } else {
-        println!("{}", summary_line(&s, rec.frame_count() * a.r#loop));
+        outln!("{}", summary_line(&s, rec.frame_count() * a.r#loop));
     }
     Ok(if s.interrupted {
         ExitCode::from(130)

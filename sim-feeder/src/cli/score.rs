@@ -23,7 +23,7 @@ pub(super) fn run(a: ScoreArgs) -> anyhow::Result<ExitCode> {
     let mut m = score(&recs, a.speedplus.thresholds(), RANGE_BIN_M);
     // poses.csv has the diagonal only (read with zeros off it)
     m.nees_covariance = NeesCovariance::Diagonal;
-    println!("{}", serde_json::to_string_pretty(&m)?);
+    outln!("{}", serde_json::to_string_pretty(&m)?);
     eprintln!(
         "score: NEES from the covariance's diagonal only (poses.csv has no off-diagonal terms; \
          the HIL run's metrics.json uses the full 6x6): {} of {} valid frames{}",

@@ -34,7 +34,7 @@ pub(super) fn run(a: TargetModelArgs) -> anyhow::Result<ExitCode> {
         0 => String::new(),
         n => format!(" ({n} degenerate triangles left out)"),
     };
-    println!(
+    outln!(
         "wrote {} ({} bytes): target model {} at scale {:?}, {} vertices, {} faces{dropped}, \
          bounding box x [{:.4}, {:.4}] y [{:.4}, {:.4}] z [{:.4}, {:.4}] m",
         a.out.display(),
