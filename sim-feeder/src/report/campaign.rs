@@ -36,21 +36,29 @@ fn worst(o: &HilOutcome) -> Option<(&CriterionResult, f64)> {
 }
 
 /// The runs in report order: those that could not complete, then the failed, then by the ratio
-/// of their worst criterion, worst first; the campaign's order among equals.
+/// of their worst criterion, worst first, a tie broken by the next worst (every run of a
+/// campaign shares its criteria, and one of them is often equally close for all); the
+/// campaign's order among equals.
 pub(crate) fn sorted_runs(outcomes: &[HilOutcome]) -> Vec<&HilOutcome> {
-    let key = |o: &HilOutcome| {
-        (
-            o.error.is_none(),
-            o.pass,
-            -worst(o).map_or(f64::NEG_INFINITY, |w| w.1),
-        )
+    let ratios = |o: &HilOutcome| {
+        let mut r: Vec<f64> = o.criteria.iter().map(criterion_ratio).collect();
+        r.sort_by(|a, b| b.total_cmp(a));
+        r
     };
     let mut v: Vec<&HilOutcome> = outcomes.iter().collect();
     v.sort_by(|a, b| {
-        let (ka, kb) = (key(a), key(b));
-        ka.0.cmp(&kb.0)
-            .then(ka.1.cmp(&kb.1))
-            .then(ka.2.total_cmp(&kb.2))
+        let (ra, rb) = (ratios(a), ratios(b));
+        let by_ratio = ra
+            .iter()
+            .zip(&rb)
+            .map(|(x, y)| y.total_cmp(x))
+            .find(|o| o.is_ne())
+            .unwrap_or_else(|| rb.len().cmp(&ra.len()));
+        a.error
+            .is_none()
+            .cmp(&b.error.is_none())
+            .then(a.pass.cmp(&b.pass))
+            .then(by_ratio)
     });
     v
 }
@@ -154,8 +162,13 @@ pub fn write_campaign_report(dir: &Path, record: &CampaignRecord) -> anyhow::Res
     if !record.merged_from.is_empty() {
         let _ = write!(
             h,
-            "<p>Merged from {} shard folders: {}.</p>",
+            "<p>Merged from {} shard folder{}: {}.</p>",
             record.merged_from.len(),
+            if record.merged_from.len() == 1 {
+                ""
+            } else {
+                "s"
+            },
             record
                 .merged_from
                 .iter()
@@ -176,8 +189,8 @@ pub fn write_campaign_report(dir: &Path, record: &CampaignRecord) -> anyhow::Res
     }
     h.push_str(
         "<h2>Runs, worst first</h2><p>Sorted by the run's worst criterion: value / limit for a \
-         maximum, limit / value for a minimum (above 1 fails; undefined counts as failed). \
-         Each run's name links its report.</p><table><tr><th class=\"l\">run</th><th class=\"l\">result</th>\
+         maximum, limit / value for a minimum (above 1 fails; undefined counts as failed); a \
+         tie goes to the next worst criterion. Each run's name links its report.</p><table><tr><th class=\"l\">run</th><th class=\"l\">result</th>\
          <th class=\"l\">worst criterion</th><th>ratio</th><th>frames</th><th>valid %</th><th>e_t</th>\
          <th>e_q deg</th><th>refined %</th><th>NEES</th><th>p99 us</th></tr>",
     );
@@ -290,6 +303,17 @@ mod tests {
             o("easy", vec![crit("max_e_q_deg", 2.0, 0.5)], None),
             o("close", vec![crit("max_e_q_deg", 2.0, 1.9)], None),
             o("failed", vec![crit("min_valid_fraction", 0.9, 0.5)], None),
+            // the same worst criterion as `easy`, a closer second one
+            o(
+                "tied",
+                vec![crit("max_e_q_deg", 2.0, 0.5), crit("max_e_t", 0.01, 0.004)],
+                None,
+            ),
+            o(
+                "tied-easier",
+                vec![crit("max_e_q_deg", 2.0, 0.5), crit("max_e_t", 0.01, 0.001)],
+                None,
+            ),
             o("none", vec![], None),
             o(
                 "died",
@@ -301,7 +325,18 @@ mod tests {
             .iter()
             .map(|o| o.name.as_str())
             .collect();
-        assert_eq!(names, ["died", "failed", "close", "easy", "none"]);
+        assert_eq!(
+            names,
+            [
+                "died",
+                "failed",
+                "close",
+                "tied",
+                "tied-easier",
+                "easy",
+                "none"
+            ]
+        );
         assert_eq!(
             relative(
                 Path::new("/data/merged"),
