@@ -465,18 +465,6 @@ fn match_truth(
     Ok(records)
 }
 
-/// Names of the `NAV_REFINE_*` outcomes, indexed by code.
-const REFINE_NAMES: [&str; NAV_REFINE_REASON_SLOTS] = [
-    "not tried",
-    "refined",
-    "few depth",
-    "few edges",
-    "residuals",
-    "correction",
-    "not converged",
-    "degenerate",
-];
-
 /// How the refinement went over the collected poses (`refine_status` per pose), for the report;
 /// `None` when no pose had the refinement tried.
 fn refinement_note(poses: &BTreeMap<u64, PoseEstimate>) -> Option<String> {
@@ -491,11 +479,15 @@ fn refinement_note(poses: &BTreeMap<u64, PoseEstimate>) -> Option<String> {
     if by[NAV_REFINE_NOT_TRIED as usize] == poses.len() as u64 {
         return None;
     }
-    let mut parts: Vec<String> = by
-        .iter()
-        .zip(REFINE_NAMES)
-        .filter(|(n, _)| **n > 0)
-        .map(|(n, name)| format!("{name} {n}"))
+    // the names of run.mcap's status, as words ("ok" says "refined" here)
+    let name = |code: u32| match code {
+        NAV_REFINE_OK => "refined".to_owned(),
+        c => crate::foxglove_out::refine_name(c).replace('_', " "),
+    };
+    let mut parts: Vec<String> = (0u32..)
+        .zip(by)
+        .filter(|(_, n)| *n > 0)
+        .map(|(code, n)| format!("{} {n}", name(code)))
         .collect();
     if other > 0 {
         parts.push(format!("unknown status {other}"));
@@ -560,12 +552,5 @@ mod tests {
             "refinement outcome per pose (refine_status): not tried 3, refined 2, few edges 1, \
              degenerate 1, unknown status 1"
         );
-        assert_eq!(
-            REFINE_NAMES[NAV_REFINE_NOT_CONVERGED as usize],
-            "not converged"
-        );
-        assert_eq!(REFINE_NAMES[NAV_REFINE_CORRECTION as usize], "correction");
-        assert_eq!(REFINE_NAMES[NAV_REFINE_RESIDUALS as usize], "residuals");
-        assert_eq!(REFINE_NAMES[NAV_REFINE_FEW_DEPTH as usize], "few depth");
     }
 }
