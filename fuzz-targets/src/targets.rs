@@ -212,7 +212,7 @@ pub fn import(data: &[u8]) {
         std::fs::write(dir.join("camera.toml"), parts[3]).expect("scratch file");
     }
     let out = scratch().join("imported.mcap");
-    match sim_feeder::import::import_folder(&dir, &out, true, true) {
+    match sim_feeder::import::import_folder(&dir, &out, None, true, true) {
         Ok(summary) => {
             let rec = Recording::open(&out).expect("an imported recording opens");
             assert_eq!(rec.frame_count(), summary.frames);

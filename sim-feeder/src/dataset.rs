@@ -26,14 +26,14 @@ use serde::Serialize;
 
 use crate::background::Background;
 use crate::camera::CameraModel;
+use crate::camera_file::{self, CameraSpec};
+use crate::envelope::{self, Envelope, EnvelopeError, EnvelopeSource};
+use crate::mesh::{Mesh, MeshError};
 use crate::pose::{Pose, envelope_attitude};
 use crate::progress::Progress;
 use crate::render::{DepthModel, Renderer, Scene, SensorModel};
 use crate::rng::{Rng, derive_seed};
-use crate::scenario::{
-    self, DEFAULT_RATE_HZ, LATERAL_X_MAX, LATERAL_Y_MAX, RANGE_MAX_M, RANGE_MIN_M, ScenarioKind,
-    TILT_MAX_DEG, envelope_angles, lighting_for,
-};
+use crate::scenario::{self, DEFAULT_RATE_HZ, ScenarioKind, envelope_angles, lighting_for};
 use crate::target;
 
 /// Columns of every `labels.csv`.
@@ -90,8 +90,19 @@ pub struct DatasetSpec {
     pub rate_hz: f64,
     /// Master seed; every frame's seed derives from it.
     pub seed: u64,
-    /// Fraction of single frames with the Earth behind the target.
-    pub earth_fraction: f64,
+    /// Fraction of single frames with the Earth behind the target; `None`: the envelope's.
+    pub earth_fraction: Option<f64>,
+}
+
+/// The target, camera and envelope of a dataset (the built-in ones where `None`).
+#[derive(Debug, Clone, Default)]
+pub struct DatasetScene {
+    /// Wavefront OBJ and its scale instead of the built-in mock-up.
+    pub mesh: Option<(PathBuf, f64)>,
+    /// Camera file ([`crate::camera_file`]).
+    pub camera: Option<PathBuf>,
+    /// Envelope file ([`crate::envelope`]).
+    pub envelope: Option<PathBuf>,
 }
 
 impl Default for DatasetSpec {
@@ -102,7 +113,7 @@ impl Default for DatasetSpec {
             sequence_length: 40,
             rate_hz: DEFAULT_RATE_HZ,
             seed: 1,
-            earth_fraction: 0.5,
+            earth_fraction: None,
         }
     }
 }
@@ -124,6 +135,18 @@ pub enum DatasetError {
     /// Nothing to do.
     #[error("dataset: nothing to generate (singles and sequences are both 0)")]
     Empty,
+    /// The mesh was refused.
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    /// The camera file was refused.
+    #[error(transparent)]
+    Camera(#[from] camera_file::CameraFileError),
+    /// The envelope file was refused, or the target leaves the image in it.
+    #[error(transparent)]
+    Envelope(#[from] EnvelopeError),
+    /// `--earth-fraction` is not in [0, 1].
+    #[error("dataset: --earth-fraction {0} must lie within [0, 1]")]
+    EarthFraction(f64),
 }
 
 fn io_err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
@@ -149,18 +172,25 @@ struct Job {
 }
 
 /// A single frame drawn uniformly over the envelope (DESIGN §9).
-fn single_job(spec: &DatasetSpec, root: &Path, i: usize) -> Job {
+fn single_job(spec: &DatasetSpec, env: &Envelope, earth: f64, root: &Path, i: usize) -> Job {
     let mut rng = Rng::new(derive_seed(spec.seed, 0x51_0000_0000 + i as u64));
-    let z = rng.range(RANGE_MIN_M, RANGE_MAX_M);
-    let x = rng.range(-LATERAL_X_MAX, LATERAL_X_MAX) * z;
-    let y = rng.range(-LATERAL_Y_MAX, LATERAL_Y_MAX) * z;
-    let tilt = TILT_MAX_DEG.to_radians();
+    let z = rng.range(env.range_min_m(), env.range_max_m());
+    let x = rng.range(-env.lateral_x_over_z_max, env.lateral_x_over_z_max) * z;
+    let y = rng.range(-env.lateral_y_over_z_max, env.lateral_y_over_z_max) * z;
+    let rad = |r: [f64; 2]| (r[0].to_radians(), r[1].to_radians());
+    let (a_lo, a_hi) = if env.alpha_is_free() {
+        (0.0, std::f64::consts::TAU)
+    } else {
+        rad(env.alpha_deg)
+    };
+    let (b_lo, b_hi) = rad(env.beta_deg);
+    let (g_lo, g_hi) = rad(env.gamma_deg);
     let r = envelope_attitude(
-        rng.range(0.0, std::f64::consts::TAU),
-        rng.range(-tilt, tilt),
-        rng.range(-tilt, tilt),
+        rng.range(a_lo, a_hi),
+        rng.range(b_lo, b_hi),
+        rng.range(g_lo, g_hi),
     );
-    let background: Background = if rng.uniform() < spec.earth_fraction {
+    let background: Background = if rng.uniform() < earth {
         Background::Earth(scenario::random_earth(&mut rng))
     } else {
         Background::Black
@@ -172,7 +202,7 @@ fn single_job(spec: &DatasetSpec, root: &Path, i: usize) -> Job {
         t_s: 0.0,
         pose: Pose::new(r, Vector3::new(x, y, z)),
         background,
-        sun: scenario::random_sun(&mut rng, &background),
+        sun: scenario::random_sun(&mut rng, &background, env.sun_min_off_boresight_deg),
         seed: rng.next_u64(),
         frame_index: 0,
         scenario: "single",
@@ -180,15 +210,20 @@ fn single_job(spec: &DatasetSpec, root: &Path, i: usize) -> Job {
 }
 
 /// The frames of sequence `j`: the built-in scenarios in turn, each with its own seed.
-fn sequence_jobs(spec: &DatasetSpec, root: &Path, j: usize) -> Vec<Job> {
+fn sequence_jobs(spec: &DatasetSpec, env: &Envelope, root: &Path, j: usize) -> Vec<Job> {
     let kind = ScenarioKind::ALL[j % ScenarioKind::ALL.len()];
     let seed = derive_seed(spec.seed, 0x5E_0000_0000 + j as u64);
-    let mut s = scenario::build(kind, seed, spec.sequence_length, spec.rate_hz);
+    let mut s = scenario::build(kind, seed, spec.sequence_length, spec.rate_hz, env);
     // half the non-Earth scenarios get the Earth too, so both backgrounds are in every kind
-    if matches!(s.background, Background::Black) && (j / ScenarioKind::ALL.len()) % 2 == 1 {
+    // (unless the envelope has no Earth: then approach-earth is the only one with it)
+    if matches!(s.background, Background::Black)
+        && (j / ScenarioKind::ALL.len()) % 2 == 1
+        && env.earth_fraction > 0.0
+    {
         let mut rng = Rng::new(seed);
         s.background = Background::Earth(scenario::random_earth(&mut rng));
-        s.lighting = lighting_for(scenario::random_sun(&mut rng, &s.background), &s.background);
+        let sun = scenario::random_sun(&mut rng, &s.background, env.sun_min_off_boresight_deg);
+        s.lighting = lighting_for(sun, &s.background);
     }
     let dir = root.join("sequences").join(format!("{j:04}"));
     s.trajectory
@@ -217,7 +252,9 @@ struct Manifest<'a> {
     command: Vec<String>,
     spec: &'a DatasetSpec,
     camera: CameraModel,
-    target: String,
+    camera_file: Option<FileRef>,
+    depth_sigma_per_m2: f64,
+    target: TargetRef,
     envelope: serde_json::Value,
     conventions: &'static str,
     label_columns: Vec<&'static str>,
@@ -226,6 +263,32 @@ struct Manifest<'a> {
     sequences: Vec<SequenceEntry>,
     frames_total: usize,
     depth_valid_fraction_mean: f64,
+}
+
+/// A file the dataset was made from.
+#[derive(Debug, Serialize)]
+struct FileRef {
+    path: String,
+    sha256: String,
+}
+
+/// The target the dataset shows.
+#[derive(Debug, Serialize)]
+struct TargetRef {
+    /// Mesh name (the OBJ's file name, or the built-in mock-up's).
+    name: String,
+    /// The OBJ given, `None` for the built-in mock-up.
+    mesh: Option<FileRef>,
+    /// Scale applied to its vertices.
+    scale: f64,
+}
+
+fn file_ref(path: &Path) -> Result<FileRef, DatasetError> {
+    let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
+    Ok(FileRef {
+        path: path.display().to_string(),
+        sha256: crate::hil::sha256_hex(&bytes),
+    })
 }
 
 #[derive(Debug, Serialize)]
@@ -315,16 +378,86 @@ fn render_job(
     })
 }
 
+/// The manifest's `envelope`: every key of the envelope, the attitude convention, the
+/// singles' Earth share used, and the file with its sha256 (`null` for the built-in one).
+fn envelope_json(env: &Envelope, source: Option<&EnvelopeSource>, earth: f64) -> serde_json::Value {
+    let mut v = serde_json::to_value(env).expect("an envelope serialises");
+    let o = v.as_object_mut().expect("an envelope is a table");
+    o.insert(
+        "attitude".into(),
+        "R = Ry(alpha) Rx(beta) Rz(gamma) about the camera axes, degrees".into(),
+    );
+    o.insert("singles_earth_fraction".into(), earth.into());
+    o.insert(
+        "file".into(),
+        source.map_or(serde_json::Value::Null, |s| {
+            s.path.display().to_string().into()
+        }),
+    );
+    o.insert(
+        "sha256".into(),
+        source.map_or(serde_json::Value::Null, |s| s.sha256.clone().into()),
+    );
+    v
+}
+
 /// Writes the dataset; returns the number of frames.
+///
+/// Everything is checked before anything is written: the mesh loads, the camera and envelope
+/// files are valid, and the target stays inside the image over the envelope.
 pub fn write_dataset(
     root: &Path,
     spec: &DatasetSpec,
+    inputs: &DatasetScene,
     threads: usize,
     overwrite: bool,
     quiet: bool,
 ) -> Result<usize, DatasetError> {
     if spec.singles == 0 && spec.sequences == 0 {
         return Err(DatasetError::Empty);
+    }
+    let (mesh, target) = match &inputs.mesh {
+        Some((path, scale)) => {
+            let mesh = Mesh::load_obj(path, *scale)?;
+            let name = mesh.name.clone();
+            (
+                mesh,
+                TargetRef {
+                    name,
+                    mesh: Some(file_ref(path)?),
+                    scale: *scale,
+                },
+            )
+        }
+        None => {
+            let mesh = target::mockup();
+            let name = mesh.name.clone();
+            (
+                mesh,
+                TargetRef {
+                    name,
+                    mesh: None,
+                    scale: 1.0,
+                },
+            )
+        }
+    };
+    let cam: CameraSpec = match &inputs.camera {
+        Some(p) => camera_file::load(p)?,
+        None => CameraSpec::default(),
+    };
+    let camera_ref = inputs.camera.as_deref().map(file_ref).transpose()?;
+    let (env, env_source): (Envelope, Option<EnvelopeSource>) =
+        envelope::load_or_default(inputs.envelope.as_deref())?;
+    let env_path = inputs
+        .envelope
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("built-in"));
+    let vertices: Vec<Vector3<f64>> = mesh.triangles.iter().flat_map(|t| t.p).collect();
+    env.check_fits(&env_path, &cam.camera, &vertices)?;
+    let earth = spec.earth_fraction.unwrap_or(env.earth_fraction);
+    if !(0.0..=1.0).contains(&earth) {
+        return Err(DatasetError::EarthFraction(earth));
     }
     let manifest_path = root.join("manifest.json");
     if manifest_path.exists() && !overwrite {
@@ -336,13 +469,13 @@ pub fn write_dataset(
         groups.push((
             root.join("singles"),
             (0..spec.singles)
-                .map(|i| single_job(spec, root, i))
+                .map(|i| single_job(spec, &env, earth, root, i))
                 .collect(),
         ));
     }
     let mut entries = Vec::new();
     for j in 0..spec.sequences {
-        let jobs = sequence_jobs(spec, root, j);
+        let jobs = sequence_jobs(spec, &env, root, j);
         entries.push(SequenceEntry {
             dir: format!("sequences/{j:04}"),
             scenario: jobs[0].scenario,
@@ -358,14 +491,17 @@ pub fn write_dataset(
             std::fs::create_dir_all(&d).map_err(|e| io_err(&d, e))?;
         }
     }
-    let camera = CameraModel::default_camera();
+    let camera = cam.camera;
     let base = Scene {
-        mesh: Arc::new(target::mockup()),
+        mesh: Arc::new(mesh),
         camera,
         lighting: lighting_for(Vector3::z(), &Background::Black),
         background: Background::Black,
         sensor: SensorModel::default(),
-        depth: DepthModel::default(),
+        depth: DepthModel {
+            sigma_per_m2: cam.depth_sigma_per_m2 as f32,
+            ..DepthModel::default()
+        },
         seed: 0,
     };
     let all: Vec<(usize, &Job)> = groups
@@ -428,17 +564,10 @@ pub fn write_dataset(
         command: std::env::args().collect(),
         spec,
         camera,
-        target: base.mesh.name.clone(),
-        envelope: serde_json::json!({
-            "range_m": [RANGE_MIN_M, RANGE_MAX_M],
-            "lateral_x_over_z_max": LATERAL_X_MAX,
-            "lateral_y_over_z_max": LATERAL_Y_MAX,
-            "attitude": "R = Ry(alpha) Rx(beta) Rz(gamma), alpha in [0, 360) deg",
-            "tilt_max_deg": TILT_MAX_DEG,
-            "rate_max_deg_s": scenario::RATE_MAX_DEG_S,
-            "speed_max_m_s": scenario::SPEED_MAX_M_S,
-            "sun_min_off_boresight_deg": scenario::SUN_MIN_OFF_BORESIGHT_DEG,
-        }),
+        camera_file: camera_ref,
+        depth_sigma_per_m2: cam.depth_sigma_per_m2,
+        target,
+        envelope: envelope_json(&env, env_source.as_ref(), earth),
         conventions: "x_C = R x_R + t; q = Hamilton (w, x, y, z) of R; r11..r33 = R column by column (12-value head order); \
                       q_vbs2tango = quaternion of R^T; r_Vo2To_vbs = t; depth metres along +Z, 0 = no depth",
         label_columns: LABEL_COLUMNS.to_vec(),

@@ -4,8 +4,10 @@
 //! ```text
 //! poses.csv     t_s,x,y,z,qw,qx,qy,qz,rgb,depth   (trajectory columns of DESIGN §9, plus the
 //!               two file names relative to the folder; extra columns are ignored)
-//! camera.toml   optional: `hfov_deg = 18.0`, or `fx`, `fy`, `cx`, `cy` of the RGB image in
-//!               pixels; without it the camera has DESIGN §4's 18° field of view, centred
+//! camera.toml   optional ([`crate::camera_file`]; `--camera FILE` instead): `hfov_deg = 18.0`,
+//!               or `fx`, `fy`, `cx`, `cy` of the RGB image in pixels, flat or in `[rgb]`; sizes
+//!               may be left out (the images give them); without it the camera has DESIGN §4's
+//!               18° field of view, centred
 //! <rgb files>   PNG, 8-bit RGB (RGBA drops alpha, grey is replicated), all one size
 //! <depth files> `.npy` float32 or float64 H × W in metres, or 16-bit PNG in millimetres;
 //!               0 = no depth; all one size. NaN or ±inf become 0 and are counted.
@@ -14,9 +16,8 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
-
-use crate::camera::{CameraModel, DEFAULT_HFOV_DEG, Intrinsics};
+use crate::camera::{CameraModel, DEFAULT_HFOV_DEG};
+use crate::camera_file;
 use crate::progress::Progress;
 use crate::recording::{RecordingError, RecordingInfo, RecordingWriter};
 use crate::trajectory::{
@@ -89,17 +90,6 @@ pub enum ImportError {
     Empty(PathBuf),
 }
 
-/// `camera.toml`.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct CameraFile {
-    hfov_deg: Option<f64>,
-    fx: Option<f64>,
-    fy: Option<f64>,
-    cx: Option<f64>,
-    cy: Option<f64>,
-}
-
 /// What an import did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ImportSummary {
@@ -166,50 +156,33 @@ fn read_depth(path: &Path) -> Result<(usize, usize, Vec<f32>), ImportError> {
 
 fn read_camera(
     dir: &Path,
+    file: Option<&Path>,
     w: usize,
     h: usize,
     dw: usize,
     dh: usize,
 ) -> Result<CameraModel, ImportError> {
-    let path = dir.join("camera.toml");
+    let folder_file = dir.join("camera.toml");
+    let path = file.unwrap_or(&folder_file);
     let cam_err = |message: String| ImportError::Camera {
-        path: path.clone(),
+        path: path.to_owned(),
         message,
     };
     let (w32, h32, dw32, dh32) = (w as u32, h as u32, dw as u32, dh as u32);
-    if !path.exists() {
+    if file.is_none() && !folder_file.exists() {
         return CameraModel::from_fov(w32, h32, dw32, dh32, DEFAULT_HFOV_DEG)
             .map_err(|e| cam_err(e.to_string()));
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| file_err(&path, e))?;
-    let c: CameraFile = toml::from_str(&text).map_err(|e| cam_err(e.to_string()))?;
-    match (c.hfov_deg, c.fx, c.fy, c.cx, c.cy) {
-        (Some(fov), None, None, None, None) => {
-            CameraModel::from_fov(w32, h32, dw32, dh32, fov).map_err(|e| cam_err(e.to_string()))
-        }
-        (None, Some(fx), Some(fy), Some(cx), Some(cy)) => CameraModel::with_depth_size(
-            Intrinsics {
-                width: w32,
-                height: h32,
-                fx,
-                fy,
-                cx,
-                cy,
-            },
-            dw32,
-            dh32,
-        )
-        .map_err(|e| cam_err(e.to_string())),
-        _ => Err(cam_err(
-            "give either hfov_deg, or all of fx, fy, cx, cy".into(),
-        )),
-    }
+    camera_file::load_for_images(path, ((w32, h32), (dw32, dh32)))
+        .map(|c| c.camera)
+        .map_err(|e| cam_err(e.message))
 }
 
 /// Imports `dir` into a recording at `out`.
 pub fn import_folder(
     dir: &Path,
     out: &Path,
+    camera: Option<&Path>,
     overwrite: bool,
     quiet: bool,
 ) -> Result<ImportSummary, ImportError> {
@@ -241,7 +214,7 @@ pub fn import_folder(
     }
     let (w, h, first_rgb) = read_rgb(&rows[0].1)?;
     let (dw, dh, _) = read_depth(&rows[0].2)?;
-    let camera = read_camera(dir, w, h, dw, dh)?;
+    let camera = read_camera(dir, camera, w, h, dw, dh)?;
     let name = dir
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())

@@ -11,7 +11,9 @@
 //! campaign does that for many runs. [`view`] serves the same topics live from a running node
 //! over a WebSocket. [`dataset`] writes training data for `models/` from the same renderer;
 //! [`import`] turns a folder of images, depth maps and poses into a recording; [`target_model`]
-//! writes the target mesh as the PLY file the node's refinement registers against.
+//! writes the target mesh as the PLY file the node's refinement registers against. A user's own
+//! target comes in as an OBJ ([`run::SceneOptions`], `--mesh`), camera file ([`camera_file`])
+//! and envelope file ([`envelope`]).
 //!
 //! Public here is what the `sim-feeder` binary (its `cli` modules, one per subcommand), the
 //! tests, the benches and the other crates of the workspace use; the renderer's parts (mesh,
@@ -24,7 +26,9 @@
 pub use nav_recording as recording;
 pub use nav_recording::camera;
 
+pub mod camera_file;
 pub mod dataset;
+pub mod envelope;
 pub mod foxglove_out;
 pub mod hil;
 pub mod import;

@@ -13,6 +13,7 @@ use nalgebra::Vector3;
 
 use crate::background::Background;
 use crate::camera::CameraModel;
+use crate::envelope::{Envelope, EnvelopeError, EnvelopeSource};
 use crate::mesh::{Mesh, MeshError};
 use crate::progress::Progress;
 use crate::recording::source::{FrameSource, FrameStamp, PlaneBuf, SourceError};
@@ -55,6 +56,11 @@ pub enum PoseSource {
 pub struct SceneOptions {
     /// Camera (default: DESIGN §4's).
     pub camera: Option<CameraModel>,
+    /// Camera file it came from (recorded with its sha256) and its depth noise, m per m².
+    pub camera_file: Option<(PathBuf, f64)>,
+    /// Envelope the scenarios are drawn in (default: the built-in one) and the file it came
+    /// from; with a file, the target must stay inside the image over it.
+    pub envelope: Option<(Envelope, EnvelopeSource)>,
     /// `black` or `earth` instead of the scenario's.
     pub background: Option<BackgroundChoice>,
     /// Sun direction, camera frame, towards the sun.
@@ -65,6 +71,26 @@ pub struct SceneOptions {
     pub no_noise: bool,
     /// Gaussian blur σ, pixels.
     pub blur_px: f32,
+}
+
+impl SceneOptions {
+    /// Takes the camera from a camera file and the envelope from an envelope file, where given
+    /// (each checked; errors name the file, key and value).
+    pub fn with_files(
+        mut self,
+        camera: Option<&Path>,
+        envelope: Option<&Path>,
+    ) -> anyhow::Result<Self> {
+        if let Some(p) = camera {
+            let spec = crate::camera_file::load(p)?;
+            self.camera = Some(spec.camera);
+            self.camera_file = Some((p.to_owned(), spec.depth_sigma_per_m2));
+        }
+        if let (env, Some(src)) = crate::envelope::load_or_default(envelope)? {
+            self.envelope = Some((env, src));
+        }
+        Ok(self)
+    }
 }
 
 /// Background chosen on the command line.
@@ -85,6 +111,17 @@ pub enum RunError {
     /// The mesh was refused.
     #[error(transparent)]
     Mesh(#[from] MeshError),
+    /// The envelope was refused (the target leaves the image in it).
+    #[error(transparent)]
+    Envelope(#[from] EnvelopeError),
+    /// A camera or mesh file could not be read again for its sha256.
+    #[error("{path}: {message}")]
+    Unreadable {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        message: String,
+    },
     /// Writing the recording failed.
     #[error(transparent)]
     Recording(#[from] RecordingError),
@@ -140,6 +177,7 @@ impl Poses {
         seed: u64,
         frames: Option<usize>,
         rate_hz: f64,
+        env: &Envelope,
     ) -> Result<Self, RunError> {
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
             return Err(RunError::Rate(rate_hz));
@@ -148,7 +186,7 @@ impl Poses {
         if n == 0 {
             return Err(RunError::NoFrames);
         }
-        let s = scenario::build(kind, seed, n, rate_hz);
+        let s = scenario::build(kind, seed, n, rate_hz, env);
         Ok(Self {
             trajectory: s.trajectory,
             background: s.background,
@@ -192,7 +230,7 @@ impl Poses {
 
     /// Puts the background asked for in place of the source's. An Earth where there was none
     /// is drawn from the seed; a scenario then also gets a new sun, over the Earth's day side.
-    fn override_background(&mut self, choice: BackgroundChoice) {
+    fn override_background(&mut self, choice: BackgroundChoice, sun_min_off_boresight_deg: f64) {
         let background = std::mem::replace(&mut self.background, Background::Black);
         self.background = match (choice, background) {
             (BackgroundChoice::Black, _) => Background::Black,
@@ -202,7 +240,7 @@ impl Poses {
                 let earth = Background::Earth(scenario::random_earth(&mut rng));
                 if self.kind == "scenario" {
                     // the scenario's sun may be over the night side of this Earth
-                    self.sun = scenario::random_sun(&mut rng, &earth);
+                    self.sun = scenario::random_sun(&mut rng, &earth, sun_min_off_boresight_deg);
                 }
                 earth
             }
@@ -281,23 +319,68 @@ impl RenderRun {
                 seed,
                 frames,
                 rate_hz,
-            } => Poses::scenario(*kind, *seed, *frames, *rate_hz)?,
+            } => {
+                let env = opts
+                    .envelope
+                    .as_ref()
+                    .map_or_else(Envelope::default, |(e, _)| e.clone());
+                if let Some((e, src)) = &opts.envelope {
+                    let vertices: Vec<_> = mesh.triangles.iter().flat_map(|t| t.p).collect();
+                    e.check_fits(&src.path, &camera, &vertices)?;
+                }
+                Poses::scenario(*kind, *seed, *frames, *rate_hz, &env)?
+            }
             PoseSource::Trajectory { path, frames, seed } => {
                 Poses::trajectory(path, *frames, *seed)?
             }
         };
         if let Some(choice) = opts.background {
-            poses.override_background(choice);
+            let sun_off = opts
+                .envelope
+                .as_ref()
+                .map_or(Envelope::default().sun_min_off_boresight_deg, |(e, _)| {
+                    e.sun_min_off_boresight_deg
+                });
+            poses.override_background(choice, sun_off);
         }
         poses.sun = sun_override(opts.sun, poses.sun)?;
         let mut sensor = SensorModel::default();
         let mut depth = DepthModel::default();
+        if let Some((_, sigma)) = &opts.camera_file {
+            depth.sigma_per_m2 = *sigma as f32;
+        }
         sensor.blur_sigma_px = opts.blur_px.max(0.0);
         if opts.no_noise {
             sensor.noise = false;
             depth.noise = false;
         }
-        let info = recording_info(&poses, &mesh.name, mesh_scale, &sensor, &depth);
+        let mut info = recording_info(&poses, &mesh.name, mesh_scale, &sensor, &depth);
+        // the envelope of a scenario (a trajectory file has its own poses)
+        if matches!(source, PoseSource::Scenario { .. }) {
+            let (env, src) = match &opts.envelope {
+                Some((e, s)) => (e.clone(), Some(s)),
+                None => (Envelope::default(), None),
+            };
+            info.extra.extend(env.metadata(src));
+        }
+        if let Some((path, _)) = &opts.camera_file {
+            let bytes = std::fs::read(path).map_err(|e| RunError::Unreadable {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            info.extra
+                .insert("camera_file".into(), path.display().to_string());
+            info.extra
+                .insert("camera_sha256".into(), crate::hil::sha256_hex(&bytes));
+        }
+        if let Some((path, _)) = &opts.mesh {
+            let bytes = std::fs::read(path).map_err(|e| RunError::Unreadable {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            info.extra
+                .insert("mesh_sha256".into(), crate::hil::sha256_hex(&bytes));
+        }
         let scene = Scene {
             mesh: Arc::new(mesh),
             camera,

@@ -1,8 +1,9 @@
-//! Built-in, seeded scenarios over the operating envelope of DESIGN §9.
+//! Built-in, seeded scenarios over an operating envelope ([`crate::envelope`]; DESIGN §9).
 //!
-//! Envelope: range 1.4–2.6 m; lateral offset |x| ≤ 0.06·z, |y| ≤ 0.04·z; attitude
+//! The built-in envelope: range 1.4–2.6 m; lateral offset |x| ≤ 0.06·z, |y| ≤ 0.04·z; attitude
 //! R = Ry(α)·Rx(β)·Rz(γ) with α anywhere in 360° and |β|, |γ| ≤ 15°; rates up to 10°/s and
-//! 0.1 m/s; black or Earth background; the sun anywhere outside the field of view.
+//! 0.1 m/s; black or Earth background; the sun at least 25° off the boresight. An envelope file
+//! scales the scenarios' profiles to its own limits.
 //!
 //! Every scenario draws its parameters from its seed (start attitude, rates, oscillation phases,
 //! lateral drift, sun, Earth geometry) and stays inside the envelope for any frame count: rates
@@ -13,27 +14,12 @@ use std::f64::consts::TAU;
 use nalgebra::Vector3;
 
 use crate::background::{Background, EarthView};
+use crate::envelope::Envelope;
 use crate::pose::{Pose, envelope_attitude};
 use crate::render::Lighting;
 use crate::rng::Rng;
 use crate::trajectory::{Trajectory, TrajectorySample};
 
-/// Nearest range of the envelope, m.
-pub(crate) const RANGE_MIN_M: f64 = 1.4;
-/// Farthest range of the envelope, m.
-pub(crate) const RANGE_MAX_M: f64 = 2.6;
-/// Largest |x| / z of the envelope.
-pub(crate) const LATERAL_X_MAX: f64 = 0.06;
-/// Largest |y| / z of the envelope.
-pub(crate) const LATERAL_Y_MAX: f64 = 0.04;
-/// Largest |β|, |γ| of the envelope, degrees.
-pub(crate) const TILT_MAX_DEG: f64 = 15.0;
-/// Largest relative angular rate, deg/s.
-pub(crate) const RATE_MAX_DEG_S: f64 = 10.0;
-/// Largest relative speed, m/s.
-pub(crate) const SPEED_MAX_M_S: f64 = 0.1;
-/// Smallest angle between the sun and the boresight, degrees (the sun stays out of view).
-pub(crate) const SUN_MIN_OFF_BORESIGHT_DEG: f64 = 25.0;
 /// Default frame rate, Hz.
 pub const DEFAULT_RATE_HZ: f64 = 10.0;
 
@@ -100,8 +86,12 @@ pub(crate) struct Scenario {
 /// A sun direction (camera frame, towards the sun) outside the field of view, uniform over the
 /// rest of the sphere; with the Earth behind the target, also over its day side (sun elevation
 /// above the ground below the orbit at least 12°), so that the Earth is seen, not night.
-pub(crate) fn random_sun(rng: &mut Rng, background: &Background) -> Vector3<f64> {
-    let min_cos = SUN_MIN_OFF_BORESIGHT_DEG.to_radians().cos();
+pub(crate) fn random_sun(
+    rng: &mut Rng,
+    background: &Background,
+    min_off_boresight_deg: f64,
+) -> Vector3<f64> {
+    let min_cos = min_off_boresight_deg.to_radians().cos();
     loop {
         let v = Vector3::from(rng.unit_vector());
         let day = match background {
@@ -160,62 +150,119 @@ impl Wave {
     }
 }
 
-/// Draws scenario `kind` from `seed` with `frames` frames at `rate_hz`.
-pub(crate) fn build(kind: ScenarioKind, seed: u64, frames: usize, rate_hz: f64) -> Scenario {
+/// Draws scenario `kind` from `seed` with `frames` frames at `rate_hz`, inside `env`.
+///
+/// The profiles are those of the built-in envelope scaled to `env`: ranges by its range span,
+/// speeds by its speed limit, angular rates by its rate limit, lateral offsets by its lateral
+/// limits, tilts around the middle of its β and γ ranges.
+pub(crate) fn build(
+    kind: ScenarioKind,
+    seed: u64,
+    frames: usize,
+    rate_hz: f64,
+    env: &Envelope,
+) -> Scenario {
     let mut rng = Rng::new(seed ^ (kind as u64).wrapping_mul(0xA076_1D64_78BD_642F));
     let duration = frames.saturating_sub(1) as f64 / rate_hz;
     let deg = f64::to_radians;
-    let tilt = deg(TILT_MAX_DEG);
+    let d = Envelope::default();
+    let (z_min, z_max) = (env.range_min_m(), env.range_max_m());
+    // scales against the built-in envelope (each exactly 1 for it)
+    let k_span = (z_max - z_min) / (d.range_max_m() - d.range_min_m());
+    let k_speed = env.speed_max_m_s / d.speed_max_m_s;
+    let k_rate = env.rate_max_deg_s / d.rate_max_deg_s;
+    let k_x = env.lateral_x_over_z_max / d.lateral_x_over_z_max;
+    let k_y = env.lateral_y_over_z_max / d.lateral_y_over_z_max;
+    // lateral rates (of x / z) stay within the speed limit at the farthest range
+    let k_lat_rate = k_speed * d.range_max_m() / z_max;
+    let tilt_axis = |r: [f64; 2]| ((deg(r[0]) + deg(r[1])) / 2.0, (deg(r[1]) - deg(r[0])) / 2.0);
+    let (beta_mid, beta_half) = tilt_axis(env.beta_deg);
+    let (gamma_mid, gamma_half) = tilt_axis(env.gamma_deg);
 
     // Range profile z(t) and α rate per scenario; rates are bounded before duration is applied.
     let (z0, z_rate, alpha_rate, tilt_rate) = match kind {
         ScenarioKind::Approach | ScenarioKind::ApproachEarth => {
-            let z0 = RANGE_MAX_M - rng.range(0.0, 0.15);
-            let speed = (0.08f64).min((z0 - RANGE_MIN_M - 0.05) / duration.max(1e-9));
-            (z0, -speed, deg(rng.range(-5.0, 5.0)), deg(3.0))
+            let z0 = z_max - rng.range(0.0, 0.15 * k_span);
+            let speed = (0.08 * k_speed).min((z0 - z_min - 0.05 * k_span) / duration.max(1e-9));
+            (
+                z0,
+                -speed,
+                deg(rng.range(-5.0, 5.0)) * k_rate,
+                deg(3.0) * k_rate,
+            )
         }
         ScenarioKind::Retreat => {
-            let z0 = RANGE_MIN_M + rng.range(0.0, 0.15);
-            let speed = (0.08f64).min((RANGE_MAX_M - 0.05 - z0) / duration.max(1e-9));
-            (z0, speed, deg(rng.range(-5.0, 5.0)), deg(3.0))
+            let z0 = z_min + rng.range(0.0, 0.15 * k_span);
+            let speed = (0.08 * k_speed).min((z_max - 0.05 * k_span - z0) / duration.max(1e-9));
+            (
+                z0,
+                speed,
+                deg(rng.range(-5.0, 5.0)) * k_rate,
+                deg(3.0) * k_rate,
+            )
         }
         ScenarioKind::Tumble => {
             let sign = if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
             (
-                rng.range(1.6, 2.4),
+                rng.range(z_min + 0.2 * k_span, z_max - 0.2 * k_span),
                 0.0,
-                sign * deg(rng.range(5.0, 6.5)),
-                deg(3.5),
+                sign * deg(rng.range(5.0, 6.5)) * k_rate,
+                deg(3.5) * k_rate,
             )
         }
         ScenarioKind::FlyAround => {
             let sign = if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
             (
-                rng.range(1.7, 2.3),
+                rng.range(z_min + 0.3 * k_span, z_max - 0.3 * k_span),
                 0.0,
-                sign * deg(rng.range(3.0, 6.0)),
-                deg(2.5),
+                sign * deg(rng.range(3.0, 6.0)) * k_rate,
+                deg(2.5) * k_rate,
             )
         }
     };
-    let alpha0 = rng.range(0.0, TAU);
-    let beta0 = rng.range(-0.3, 0.3) * tilt;
-    let gamma0 = rng.range(-0.3, 0.3) * tilt;
-    // oscillations keep |β|, |γ| ≤ 15° around their offsets
-    let beta_w = Wave::random(&mut rng, tilt - beta0.abs(), tilt_rate, (8.0, 25.0));
-    let gamma_w = Wave::random(&mut rng, tilt - gamma0.abs(), tilt_rate, (8.0, 25.0));
-    let alpha_w = Wave::random(&mut rng, deg(10.0), deg(1.5), (10.0, 30.0));
+    let (alpha_lo, alpha_hi) = (deg(env.alpha_deg[0]), deg(env.alpha_deg[1]));
+    let alpha0 = if env.alpha_is_free() {
+        rng.range(0.0, TAU)
+    } else {
+        rng.range(alpha_lo, alpha_hi)
+    };
+    let beta0 = beta_mid + rng.range(-0.3, 0.3) * beta_half;
+    let gamma0 = gamma_mid + rng.range(-0.3, 0.3) * gamma_half;
+    // oscillations keep β, γ inside their ranges around their offsets
+    let beta_w = Wave::random(
+        &mut rng,
+        beta_half - (beta0 - beta_mid).abs(),
+        tilt_rate,
+        (8.0, 25.0),
+    );
+    let gamma_w = Wave::random(
+        &mut rng,
+        gamma_half - (gamma0 - gamma_mid).abs(),
+        tilt_rate,
+        (8.0, 25.0),
+    );
+    let alpha_w = Wave::random(&mut rng, deg(10.0), deg(1.5) * k_rate, (10.0, 30.0));
     let (lat_x, lat_y) = match kind {
-        ScenarioKind::FlyAround => (0.055, 0.02),
-        _ => (0.035, 0.025),
+        ScenarioKind::FlyAround => (0.055 * k_x, 0.02 * k_y),
+        _ => (0.035 * k_x, 0.025 * k_y),
     };
     let x0 = rng.range(-0.4, 0.4) * lat_x;
     let y0 = rng.range(-0.4, 0.4) * lat_y;
-    let x_w = Wave::random(&mut rng, lat_x - x0.abs(), 0.01, (10.0, 40.0));
-    let y_w = Wave::random(&mut rng, lat_y - y0.abs(), 0.006, (10.0, 40.0));
+    let x_w = Wave::random(
+        &mut rng,
+        lat_x - x0.abs(),
+        0.01 * k_x.min(k_lat_rate),
+        (10.0, 40.0),
+    );
+    let y_w = Wave::random(
+        &mut rng,
+        lat_y - y0.abs(),
+        0.006 * k_y.min(k_lat_rate),
+        (10.0, 40.0),
+    );
     let z_w = match kind {
         ScenarioKind::Tumble | ScenarioKind::FlyAround => {
-            Wave::random(&mut rng, 0.15, 0.02, (20.0, 60.0))
+            Wave::random(&mut rng, 0.15 * k_span, 0.02 * k_speed, (20.0, 60.0))
         }
         _ => Wave {
             amplitude: 0.0,
@@ -228,16 +275,23 @@ pub(crate) fn build(kind: ScenarioKind, seed: u64, frames: usize, rate_hz: f64) 
         ScenarioKind::ApproachEarth => Background::Earth(random_earth(&mut rng)),
         _ => Background::Black,
     };
-    let sun = random_sun(&mut rng, &background);
+    let sun = random_sun(&mut rng, &background, env.sun_min_off_boresight_deg);
+    let (beta_lo, beta_hi) = (deg(env.beta_deg[0]), deg(env.beta_deg[1]));
+    let (gamma_lo, gamma_hi) = (deg(env.gamma_deg[0]), deg(env.gamma_deg[1]));
     let samples = (0..frames)
         .map(|i| {
             let t = i as f64 / rate_hz;
-            let z = (z0 + z_rate * t + z_w.at(t)).clamp(RANGE_MIN_M, RANGE_MAX_M);
+            let z = (z0 + z_rate * t + z_w.at(t)).clamp(z_min, z_max);
             let x = (x0 + x_w.at(t)) * z;
             let y = (y0 + y_w.at(t)) * z;
-            let alpha = (alpha0 + alpha_rate * t + alpha_w.at(t)).rem_euclid(TAU);
-            let beta = (beta0 + beta_w.at(t)).clamp(-tilt, tilt);
-            let gamma = (gamma0 + gamma_w.at(t)).clamp(-tilt, tilt);
+            let a = alpha0 + alpha_rate * t + alpha_w.at(t);
+            let alpha = if env.alpha_is_free() {
+                a.rem_euclid(TAU)
+            } else {
+                fold_into(a, alpha_lo, alpha_hi)
+            };
+            let beta = (beta0 + beta_w.at(t)).clamp(beta_lo, beta_hi);
+            let gamma = (gamma0 + gamma_w.at(t)).clamp(gamma_lo, gamma_hi);
             TrajectorySample {
                 t_s: t,
                 pose: Pose::new(envelope_attitude(alpha, beta, gamma), Vector3::new(x, y, z)),
@@ -250,6 +304,16 @@ pub(crate) fn build(kind: ScenarioKind, seed: u64, frames: usize, rate_hz: f64) 
         lighting: lighting_for(sun, &background),
         background,
     }
+}
+
+/// `a` reflected back into [lo, hi] (a triangle wave: continuous, rates kept).
+fn fold_into(a: f64, lo: f64, hi: f64) -> f64 {
+    let w = hi - lo;
+    if w <= 0.0 {
+        return lo;
+    }
+    let p = (a - lo).rem_euclid(2.0 * w);
+    if p <= w { lo + p } else { hi - (p - w) }
 }
 
 /// Attitude angles (α, β, γ) of R = Ry(α)·Rx(β)·Rz(γ), α in [0, 2π).
@@ -275,44 +339,71 @@ mod tests {
         }
     }
 
+    fn own_envelope() -> Envelope {
+        Envelope {
+            range_m: [3.0, 6.0],
+            lateral_x_over_z_max: 0.03,
+            lateral_y_over_z_max: 0.02,
+            alpha_deg: [-40.0, 60.0],
+            beta_deg: [-5.0, 25.0],
+            gamma_deg: [-10.0, 0.0],
+            rate_max_deg_s: 4.0,
+            speed_max_m_s: 0.05,
+            earth_fraction: 0.0,
+            sun_min_off_boresight_deg: 40.0,
+        }
+    }
+
     #[test]
     fn every_scenario_stays_inside_the_envelope() {
-        for kind in ScenarioKind::ALL {
-            for seed in 0..20 {
-                for frames in [2, 50, 200, 1000] {
-                    let s = build(kind, seed, frames, DEFAULT_RATE_HZ);
-                    assert_eq!(s.trajectory.len(), frames);
-                    let tilt = TILT_MAX_DEG.to_radians() + 1e-9;
-                    for w in s.trajectory.samples.windows(2) {
-                        let (p, q) = (&w[0].pose, &w[1].pose);
-                        let dt = w[1].t_s - w[0].t_s;
-                        let rate =
-                            rotation_angle_between(&p.rotation, &q.rotation).to_degrees() / dt;
-                        let speed = (q.translation - p.translation).norm() / dt;
+        for env in [Envelope::default(), own_envelope()] {
+            let (z_min, z_max) = (env.range_min_m(), env.range_max_m());
+            let rad = |r: [f64; 2]| (r[0].to_radians() - 1e-9, r[1].to_radians() + 1e-9);
+            let ((b_lo, b_hi), (g_lo, g_hi)) = (rad(env.beta_deg), rad(env.gamma_deg));
+            let (a_lo, a_hi) = rad(env.alpha_deg);
+            for kind in ScenarioKind::ALL {
+                for seed in 0..20 {
+                    for frames in [2, 50, 200, 1000] {
+                        let s = build(kind, seed, frames, DEFAULT_RATE_HZ, &env);
+                        assert_eq!(s.trajectory.len(), frames);
+                        for w in s.trajectory.samples.windows(2) {
+                            let (p, q) = (&w[0].pose, &w[1].pose);
+                            let dt = w[1].t_s - w[0].t_s;
+                            let rate =
+                                rotation_angle_between(&p.rotation, &q.rotation).to_degrees() / dt;
+                            let speed = (q.translation - p.translation).norm() / dt;
+                            assert!(
+                                rate <= env.rate_max_deg_s,
+                                "{} seed {seed}: {rate} deg/s",
+                                kind.name()
+                            );
+                            assert!(
+                                speed <= env.speed_max_m_s,
+                                "{} seed {seed}: {speed} m/s",
+                                kind.name()
+                            );
+                        }
+                        for smp in &s.trajectory.samples {
+                            let t = smp.pose.translation;
+                            assert!((z_min..=z_max).contains(&t.z));
+                            assert!(t.x.abs() <= env.lateral_x_over_z_max * t.z + 1e-12);
+                            assert!(t.y.abs() <= env.lateral_y_over_z_max * t.z + 1e-12);
+                            let (a, b, g) = envelope_angles(&smp.pose.rotation);
+                            assert!(
+                                (b_lo..=b_hi).contains(&b) && (g_lo..=g_hi).contains(&g),
+                                "{} tilt {b} {g}",
+                                kind.name()
+                            );
+                            if !env.alpha_is_free() {
+                                // envelope_angles gives α in [0, 2π)
+                                let a = if a > a_hi { a - TAU } else { a };
+                                assert!((a_lo..=a_hi).contains(&a), "{} α {a}", kind.name());
+                            }
+                        }
                         assert!(
-                            rate <= RATE_MAX_DEG_S,
-                            "{} seed {seed}: {rate} deg/s",
-                            kind.name()
-                        );
-                        assert!(
-                            speed <= SPEED_MAX_M_S,
-                            "{} seed {seed}: {speed} m/s",
-                            kind.name()
+                            s.lighting.sun_dir.z < env.sun_min_off_boresight_deg.to_radians().cos()
                         );
                     }
-                    for smp in &s.trajectory.samples {
-                        let t = smp.pose.translation;
-                        assert!((RANGE_MIN_M..=RANGE_MAX_M).contains(&t.z));
-                        assert!(t.x.abs() <= LATERAL_X_MAX * t.z + 1e-12);
-                        assert!(t.y.abs() <= LATERAL_Y_MAX * t.z + 1e-12);
-                        let (_, b, g) = envelope_angles(&smp.pose.rotation);
-                        assert!(
-                            b.abs() <= tilt && g.abs() <= tilt,
-                            "{} tilt {b} {g}",
-                            kind.name()
-                        );
-                    }
-                    assert!(s.lighting.sun_dir.z < SUN_MIN_OFF_BORESIGHT_DEG.to_radians().cos());
                 }
             }
         }
@@ -320,8 +411,8 @@ mod tests {
 
     #[test]
     fn scenarios_do_what_their_names_say() {
-        let a = build(ScenarioKind::Approach, 1, 200, 10.0).trajectory;
-        let r = build(ScenarioKind::Retreat, 1, 200, 10.0).trajectory;
+        let a = build(ScenarioKind::Approach, 1, 200, 10.0, &Envelope::default()).trajectory;
+        let r = build(ScenarioKind::Retreat, 1, 200, 10.0, &Envelope::default()).trajectory;
         let first_last = |t: &Trajectory| {
             (
                 t.samples[0].pose.translation.z,
@@ -333,18 +424,28 @@ mod tests {
         assert!(a0 - a1 > 1.0, "approach closes from {a0} to {a1}");
         assert!(r1 - r0 > 1.0, "retreat opens from {r0} to {r1}");
         assert!(matches!(
-            build(ScenarioKind::ApproachEarth, 1, 10, 10.0).background,
+            build(
+                ScenarioKind::ApproachEarth,
+                1,
+                10,
+                10.0,
+                &Envelope::default()
+            )
+            .background,
             Background::Earth(_)
         ));
-        let tumble = build(ScenarioKind::Tumble, 1, 200, 10.0).trajectory;
+        let tumble = build(ScenarioKind::Tumble, 1, 200, 10.0, &Envelope::default()).trajectory;
         let turned = rotation_angle_between(
             &tumble.samples[0].pose.rotation,
             &tumble.samples[60].pose.rotation,
         );
         assert!(turned.to_degrees() > 20.0);
         // seeds matter, and the same seed gives the same run
-        let b = build(ScenarioKind::Approach, 2, 200, 10.0).trajectory;
+        let b = build(ScenarioKind::Approach, 2, 200, 10.0, &Envelope::default()).trajectory;
         assert_ne!(a, b);
-        assert_eq!(a, build(ScenarioKind::Approach, 1, 200, 10.0).trajectory);
+        assert_eq!(
+            a,
+            build(ScenarioKind::Approach, 1, 200, 10.0, &Envelope::default()).trajectory
+        );
     }
 }

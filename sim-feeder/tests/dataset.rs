@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use sim_feeder::dataset::{DatasetSpec, LABEL_COLUMNS, write_dataset};
+use sim_feeder::dataset::{DatasetScene, DatasetSpec, LABEL_COLUMNS, write_dataset};
 
 fn files(root: &Path) -> BTreeMap<String, Vec<u8>> {
     let mut out = BTreeMap::new();
@@ -40,14 +40,18 @@ fn same_seed_same_files_on_any_thread_count_and_labels_follow_the_conventions() 
         dir.path().join("b"),
         dir.path().join("c"),
     );
-    assert_eq!(write_dataset(&a, &spec, 1, false, true).unwrap(), 18);
-    write_dataset(&b, &spec, 2, false, true).unwrap();
+    assert_eq!(
+        write_dataset(&a, &spec, &DatasetScene::default(), 1, false, true).unwrap(),
+        18
+    );
+    write_dataset(&b, &spec, &DatasetScene::default(), 2, false, true).unwrap();
     write_dataset(
         &c,
         &DatasetSpec {
             seed: 10,
             ..spec.clone()
         },
+        &DatasetScene::default(),
         2,
         false,
         true,
@@ -72,7 +76,7 @@ fn same_seed_same_files_on_any_thread_count_and_labels_follow_the_conventions() 
     assert_eq!(manifest["sequences"].as_array().unwrap().len(), 3);
     // a complete dataset is not overwritten unless asked
     assert!(
-        write_dataset(&a, &spec, 1, false, true)
+        write_dataset(&a, &spec, &DatasetScene::default(), 1, false, true)
             .unwrap_err()
             .to_string()
             .contains("manifest.json")
@@ -108,5 +112,192 @@ fn same_seed_same_files_on_any_thread_count_and_labels_follow_the_conventions() 
         assert_eq!(depth.dim(), (141, 203));
         let png = image::open(a.join("singles").join(&row[col("rgb")])).unwrap();
         assert_eq!((png.width(), png.height()), (405, 281));
+    }
+}
+
+/// A box-wing bus of 0.3 x 0.2 x 0.2 m with one panel to the side and a mast up (asymmetric),
+/// in millimetres.
+const BUS_OBJ: &str = "v -150 -100 -100\nv 150 -100 -100\nv 150 100 -100\nv -150 100 -100\n\
+                       v -150 -100 100\nv 150 -100 100\nv 150 100 100\nv -150 100 100\n\
+                       v 150 -5 -60\nv 400 -5 -60\nv 400 5 60\nv 150 5 60\n\
+                       v -20 -100 -20\nv 20 -100 -20\nv 20 -250 20\nv -20 -250 20\n\
+                       f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 3 4 8 7\nf 2 3 7 6\nf 1 5 8 4\n\
+                       f 9 10 11 12\nf 12 11 10 9\nf 13 14 15 16\nf 16 15 14 13\n";
+
+const CAMERA: &str = "name = \"narrow\"\n[rgb]\nwidth = 160\nheight = 120\nhfov_deg = 12.0\n\
+                      [depth]\nwidth = 80\nheight = 60\nsigma_per_m2 = 0.002\n";
+
+const ENVELOPE: &str = "range_m = [5.0, 7.0]\nlateral_x_over_z_max = 0.02\nlateral_y_over_z_max = 0.01\n\
+                        alpha_deg = [0.0, 90.0]\nbeta_deg = [-5.0, 10.0]\ngamma_deg = [-3.0, 3.0]\n\
+                        rate_max_deg_s = 4.0\nspeed_max_m_s = 0.05\nearth_fraction = 0.25\n\
+                        sun_min_off_boresight_deg = 40.0\n";
+
+fn own_target(dir: &Path) -> DatasetScene {
+    for (name, text) in [
+        ("bus.obj", BUS_OBJ),
+        ("camera.toml", CAMERA),
+        ("envelope.toml", ENVELOPE),
+    ] {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+    DatasetScene {
+        mesh: Some((dir.join("bus.obj"), 0.001)),
+        camera: Some(dir.join("camera.toml")),
+        envelope: Some(dir.join("envelope.toml")),
+    }
+}
+
+#[test]
+fn your_own_target_camera_and_envelope_give_the_same_files_on_any_thread_count_inside_the_envelope()
+{
+    let dir = tempfile::tempdir().unwrap();
+    let scene = own_target(dir.path());
+    let spec = DatasetSpec {
+        singles: 12,
+        sequences: 5,
+        sequence_length: 6,
+        seed: 4,
+        ..DatasetSpec::default()
+    };
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    assert_eq!(
+        write_dataset(&a, &spec, &scene, 1, false, true).unwrap(),
+        42
+    );
+    write_dataset(&b, &spec, &scene, 2, false, true).unwrap();
+    let fa = files(&a);
+    assert!(fa == files(&b), "thread count changed the output");
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("manifest.json")).unwrap()).unwrap();
+    let sha = |p: &Path| {
+        use sha2::Digest;
+        let d = sha2::Sha256::digest(std::fs::read(p).unwrap());
+        d.iter().map(|b| format!("{b:02x}")).collect::<String>()
+    };
+    assert_eq!(manifest["target"]["name"], "bus.obj");
+    assert_eq!(manifest["target"]["scale"], 0.001);
+    assert_eq!(
+        manifest["target"]["mesh"]["sha256"],
+        sha(&dir.path().join("bus.obj"))
+    );
+    assert_eq!(
+        manifest["camera_file"]["sha256"],
+        sha(&dir.path().join("camera.toml"))
+    );
+    assert_eq!(manifest["camera"]["rgb"]["width"], 160);
+    assert_eq!(manifest["camera"]["depth"]["height"], 60);
+    let fx = manifest["camera"]["rgb"]["fx"].as_f64().unwrap();
+    assert!((fx - 80.0 / 6f64.to_radians().tan()).abs() < 1e-9, "{fx}");
+    assert_eq!(manifest["depth_sigma_per_m2"], 0.002);
+    let env = &manifest["envelope"];
+    assert_eq!(env["range_m"], serde_json::json!([5.0, 7.0]));
+    assert_eq!(env["beta_deg"], serde_json::json!([-5.0, 10.0]));
+    assert_eq!(env["singles_earth_fraction"], 0.25);
+    assert_eq!(env["sha256"], sha(&dir.path().join("envelope.toml")));
+
+    // every sampled pose, singles and sequences, inside the envelope file's limits
+    let col = |name: &str| LABEL_COLUMNS.iter().position(|c| *c == name).unwrap();
+    let mut label_files = vec![a.join("singles/labels.csv")];
+    label_files.extend((0..5).map(|j| a.join(format!("sequences/{j:04}/labels.csv"))));
+    let mut rows = 0;
+    for f in label_files {
+        let mut r = csv::Reader::from_path(&f).unwrap();
+        for row in r.records() {
+            let row = row.unwrap();
+            let v = |name: &str| row[col(name)].parse::<f64>().unwrap();
+            let z = v("z");
+            assert!((5.0..=7.0).contains(&z), "{f:?}: z {z}");
+            assert!(v("x").abs() <= 0.02 * z + 1e-12 && v("y").abs() <= 0.01 * z + 1e-12);
+            let tol = 1e-6;
+            assert!(
+                (-tol..=90.0 + tol).contains(&v("alpha_deg")),
+                "{}",
+                v("alpha_deg")
+            );
+            assert!((-5.0 - tol..=10.0 + tol).contains(&v("beta_deg")));
+            assert!((-3.0 - tol..=3.0 + tol).contains(&v("gamma_deg")));
+            let sun = [v("sun_x"), v("sun_y"), v("sun_z")];
+            assert!(sun[2] < 40f64.to_radians().cos());
+            let png = image::open(f.parent().unwrap().join(&row[col("rgb")])).unwrap();
+            assert_eq!((png.width(), png.height()), (160, 120));
+            rows += 1;
+        }
+    }
+    assert_eq!(rows, 42);
+}
+
+#[test]
+fn a_bad_envelope_camera_or_mesh_is_refused_by_name_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = own_target(dir.path());
+    let spec = DatasetSpec {
+        singles: 2,
+        sequences: 1,
+        sequence_length: 2,
+        ..DatasetSpec::default()
+    };
+    let write = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let cases: Vec<(DatasetScene, Vec<&str>)> = vec![
+        (
+            DatasetScene {
+                envelope: Some(write(
+                    "swapped.toml",
+                    &ENVELOPE.replace("[5.0, 7.0]", "[7.0, 5.0]"),
+                )),
+                ..good.clone()
+            },
+            vec!["swapped.toml", "range_m", "min 7 is greater than max 5"],
+        ),
+        (
+            DatasetScene {
+                envelope: Some(write(
+                    "near.toml",
+                    &ENVELOPE.replace("[5.0, 7.0]", "[2.0, 7.0]"),
+                )),
+                ..good.clone()
+            },
+            vec!["near.toml", "range_m min 2 m", "corner x = ", "leaves the"],
+        ),
+        (
+            DatasetScene {
+                camera: Some(write(
+                    "nofov.toml",
+                    &CAMERA.replace("hfov_deg = 12.0\n", ""),
+                )),
+                ..good.clone()
+            },
+            vec!["nofov.toml", "missing rgb.hfov_deg"],
+        ),
+        (
+            DatasetScene {
+                camera: Some(write(
+                    "both.toml",
+                    &CAMERA.replace("hfov_deg = 12.0\n", "hfov_deg = 12.0\nfx = 700.0\n"),
+                )),
+                ..good.clone()
+            },
+            vec!["both.toml", "contradict"],
+        ),
+        (
+            DatasetScene {
+                mesh: Some((write("broken.obj", "v 1 2\nf 1 2 9\n"), 1.0)),
+                ..good.clone()
+            },
+            vec!["broken.obj"],
+        ),
+    ];
+    for (scene, needles) in cases {
+        let out = dir.path().join("out");
+        let e = write_dataset(&out, &spec, &scene, 1, false, true)
+            .unwrap_err()
+            .to_string();
+        for n in needles {
+            assert!(e.contains(n), "`{n}` not in: {e}");
+        }
+        assert!(!out.exists(), "{e}: something was written");
     }
 }

@@ -11,20 +11,60 @@ use sim_feeder::score::{DEFAULT_SPEEDPLUS_E_Q_DEG, DEFAULT_SPEEDPLUS_E_T, SpeedP
 #[derive(Args)]
 pub(super) struct CameraArgs {
     /// RGB image size `WxH` (default 405x281).
-    #[arg(long, value_parser = parse_size)]
+    #[arg(long, value_parser = parse_size, conflicts_with = "camera")]
     size: Option<(u32, u32)>,
     /// Depth map size `WxH` (default 203x141).
-    #[arg(long, value_parser = parse_size)]
+    #[arg(long, value_parser = parse_size, conflicts_with = "camera")]
     depth_size: Option<(u32, u32)>,
     /// Horizontal field of view, degrees.
     #[arg(long, default_value_t = DEFAULT_HFOV_DEG)]
     hfov_deg: f64,
+    #[command(flatten)]
+    pub(super) files: SceneFileArgs,
+}
+
+// Your own camera and envelope.
+#[derive(Args)]
+pub(super) struct SceneFileArgs {
+    /// Camera file: sizes, intrinsics or field of view, depth noise
+    /// (deploy/cameras/default.toml is the built-in camera).
+    #[arg(long)]
+    pub(super) camera: Option<PathBuf>,
+    /// Envelope file the scenarios are drawn in: range, lateral offsets, attitude ranges, rates
+    /// (deploy/envelopes/default.toml is the built-in envelope).
+    #[arg(long)]
+    pub(super) envelope: Option<PathBuf>,
+}
+
+// Your own target.
+#[derive(Args)]
+pub(super) struct MeshArgs {
+    /// Target mesh (Wavefront OBJ) instead of the built-in mock-up.
+    #[arg(long)]
+    pub(super) mesh: Option<PathBuf>,
+    /// Scale applied to the mesh's vertices (e.g. 0.001 for a model in millimetres).
+    #[arg(long, default_value_t = 1.0, requires = "mesh")]
+    pub(super) mesh_scale: f64,
+}
+
+impl MeshArgs {
+    /// The mesh and its scale, when given.
+    pub(super) fn mesh(&self) -> Option<(PathBuf, f64)> {
+        self.mesh.clone().map(|m| (m, self.mesh_scale))
+    }
 }
 
 impl CameraArgs {
     /// The camera asked for; `None` when that is the default camera. The depth map is half the
     /// RGB size (rounded up) unless given.
     pub(super) fn model(&self) -> anyhow::Result<Option<CameraModel>> {
+        if self.files.camera.is_some() {
+            anyhow::ensure!(
+                self.hfov_deg == DEFAULT_HFOV_DEG,
+                "--hfov-deg and --camera: give the field of view in the camera file"
+            );
+            return Ok(None); // SceneOptions::with_files reads it
+        }
         Ok(match (self.size, self.depth_size, self.hfov_deg) {
             (None, None, fov) if fov == DEFAULT_HFOV_DEG => None,
             (size, depth, fov) => {

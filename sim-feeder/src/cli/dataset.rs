@@ -5,11 +5,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use sim_feeder::dataset::{DatasetSpec, write_dataset};
+use sim_feeder::dataset::{DatasetScene, DatasetSpec, write_dataset};
 use sim_feeder::import::import_folder;
 use sim_feeder::scenario::DEFAULT_RATE_HZ;
 
-use super::args::default_threads;
+use super::args::{MeshArgs, SceneFileArgs, default_threads};
 
 #[derive(Args)]
 pub(super) struct DatasetArgs {
@@ -28,9 +28,14 @@ pub(super) struct DatasetArgs {
     /// Master seed (keep training and evaluation seeds apart).
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Fraction of single frames with the Earth behind the target.
-    #[arg(long, default_value_t = 0.5)]
-    earth_fraction: f64,
+    /// Fraction of single frames with the Earth behind the target (default: the envelope's,
+    /// 0.5 for the built-in one).
+    #[arg(long)]
+    earth_fraction: Option<f64>,
+    #[command(flatten)]
+    mesh: MeshArgs,
+    #[command(flatten)]
+    files: SceneFileArgs,
     /// Render threads (files are identical for any count).
     #[arg(long, default_value_t = default_threads())]
     threads: usize,
@@ -46,6 +51,10 @@ pub(super) struct ImportArgs {
     /// Output recording (.mcap).
     #[arg(long)]
     out: PathBuf,
+    /// Camera file instead of the folder's camera.toml (sizes, when given, must match the
+    /// images).
+    #[arg(long)]
+    camera: Option<PathBuf>,
     /// Overwrite an existing output file.
     #[arg(long)]
     force: bool,
@@ -58,10 +67,15 @@ pub(super) fn run_dataset(a: DatasetArgs, quiet: bool) -> anyhow::Result<ExitCod
         sequence_length: a.sequence_length,
         rate_hz: DEFAULT_RATE_HZ,
         seed: a.seed,
-        earth_fraction: a.earth_fraction.clamp(0.0, 1.0),
+        earth_fraction: a.earth_fraction,
+    };
+    let scene = DatasetScene {
+        mesh: a.mesh.mesh(),
+        camera: a.files.camera,
+        envelope: a.files.envelope,
     };
     let start = std::time::Instant::now();
-    let n = write_dataset(&a.out, &spec, a.threads, a.force, quiet)?;
+    let n = write_dataset(&a.out, &spec, &scene, a.threads, a.force, quiet)?;
     let s = start.elapsed().as_secs_f64();
     outln!(
         "dataset {}: {n} frames ({} singles, {} sequences of {}) in {s:.1} s ({:.0} frames/s)",
@@ -75,7 +89,7 @@ pub(super) fn run_dataset(a: DatasetArgs, quiet: bool) -> anyhow::Result<ExitCod
 }
 
 pub(super) fn run_import(a: ImportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
-    let s = import_folder(&a.dir, &a.out, a.force, quiet)?;
+    let s = import_folder(&a.dir, &a.out, a.camera.as_deref(), a.force, quiet)?;
     outln!(
         "imported {} frames ({}x{}, depth {}x{}) into {}; {} non-finite depth values written as 0",
         s.frames,

@@ -18,7 +18,9 @@ use sim_feeder::run::{BackgroundChoice, PoseSource, SceneOptions};
 use sim_feeder::scenario::{DEFAULT_RATE_HZ, ScenarioKind};
 use sim_feeder::view::{DEFAULT_HOST, DEFAULT_PORT, DEFAULT_RATE_HZ as VIEW_RATE_HZ, ViewServer};
 
-use super::args::{IpcArgs, SpeedPlusArgs, default_threads, parse_shard, parse_vec3};
+use super::args::{
+    IpcArgs, MeshArgs, SceneFileArgs, SpeedPlusArgs, default_threads, parse_shard, parse_vec3,
+};
 use super::view::positive;
 
 #[derive(Args)]
@@ -136,6 +138,10 @@ pub(super) struct HilArgs {
     /// Direction towards the sun in the camera frame, `x,y,z`.
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     sun: Option<[f64; 3]>,
+    #[command(flatten)]
+    mesh: MeshArgs,
+    #[command(flatten)]
+    files: SceneFileArgs,
     /// nav-node configuration for the node the harness starts.
     #[arg(long, default_value = "deploy/config/nav-node.toml")]
     config: PathBuf,
@@ -375,19 +381,21 @@ fn runs(
     from_file: &Criteria,
     flags: &Criteria,
 ) -> anyhow::Result<Runs> {
-    let single = |name: String, source: HilSource| {
+    let single = |name: String, source: HilSource| -> anyhow::Result<Runs> {
         let scene = SceneOptions {
             background: a.background,
             sun: a.sun,
+            mesh: a.mesh.mesh(),
             ..SceneOptions::default()
-        };
+        }
+        .with_files(a.files.camera.as_deref(), a.files.envelope.as_deref())?;
         let run = HilRun {
             name,
             source,
             scene,
             out: out.to_owned(),
         };
-        (vec![run], from_file.overridden_by(flags), None, None)
+        Ok((vec![run], from_file.overridden_by(flags), None, None))
     };
     let s = &a.source;
     Ok(
@@ -396,7 +404,19 @@ fn runs(
                 let file = CampaignFile::load(c)?;
                 let bytes = std::fs::read(c)
                     .map_err(|e| anyhow::anyhow!("campaign {}: {e}", c.display()))?;
-                let all = campaign_runs(c, &file, out)?;
+                let mut all = campaign_runs(c, &file, out)?;
+                // the command line's target, camera and envelope replace the campaign's
+                if a.mesh.mesh.is_some() || a.files.camera.is_some() || a.files.envelope.is_some() {
+                    let mut scene = all.first().map(|r| r.scene.clone()).unwrap_or_default();
+                    if let Some(m) = a.mesh.mesh() {
+                        scene.mesh = Some(m);
+                    }
+                    let scene =
+                        scene.with_files(a.files.camera.as_deref(), a.files.envelope.as_deref())?;
+                    for r in &mut all {
+                        r.scene = scene.clone();
+                    }
+                }
                 let shard = a.shard.unwrap_or((0, 1));
                 let criteria = file.criteria.overridden_by(from_file).overridden_by(flags);
                 if let Some(plan) = &file.faults {
@@ -429,7 +449,7 @@ fn runs(
                     frames: a.frames,
                     rate_hz: DEFAULT_RATE_HZ,
                 };
-                single(format!("{}-{seed}", kind.name()), HilSource::Render(src))
+                single(format!("{}-{seed}", kind.name()), HilSource::Render(src))?
             }
             (None, None, Some(t), _) => {
                 let src = PoseSource::Trajectory {
@@ -437,10 +457,10 @@ fn runs(
                     frames: a.frames,
                     seed: a.seed.unwrap_or(0),
                 };
-                single(run_name(t, "trajectory"), HilSource::Render(src))
+                single(run_name(t, "trajectory"), HilSource::Render(src))?
             }
             (None, None, None, Some(r)) => {
-                single(run_name(r, "recording"), HilSource::Recording(r.clone()))
+                single(run_name(r, "recording"), HilSource::Recording(r.clone()))?
             }
             _ => bail!("give one of --scenario, --trajectory, --recording, --campaign"),
         },

@@ -8,7 +8,7 @@ use clap::Args;
 use sim_feeder::run::{BackgroundChoice, PoseSource, RenderRun, RunError, SceneOptions};
 use sim_feeder::scenario::{DEFAULT_RATE_HZ, ScenarioKind};
 
-use super::args::{CameraArgs, default_threads, parse_vec3};
+use super::args::{CameraArgs, MeshArgs, default_threads, parse_vec3};
 
 #[derive(Args)]
 #[group(id = "poses", required = true, multiple = false)]
@@ -43,12 +43,8 @@ pub(super) struct RenderArgs {
     /// Direction towards the sun in the camera frame, `x,y,z` (default: the scenario's).
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     sun: Option<[f64; 3]>,
-    /// Target mesh (Wavefront OBJ) instead of the built-in mock-up.
-    #[arg(long)]
-    mesh: Option<PathBuf>,
-    /// Scale applied to the mesh's vertices (e.g. 0.001 for a model in millimetres).
-    #[arg(long, default_value_t = 1.0, requires = "mesh")]
-    mesh_scale: f64,
+    #[command(flatten)]
+    mesh: MeshArgs,
     /// No sensor noise (RGB shot/read noise and depth error).
     #[arg(long)]
     no_noise: bool,
@@ -84,10 +80,15 @@ pub(super) fn run(a: RenderArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         camera: a.camera.model()?,
         background: a.background,
         sun: a.sun,
-        mesh: a.mesh.map(|m| (m, a.mesh_scale)),
+        mesh: a.mesh.mesh(),
         no_noise: a.no_noise,
         blur_px: a.blur_px,
-    };
+        ..SceneOptions::default()
+    }
+    .with_files(
+        a.camera.files.camera.as_deref(),
+        a.camera.files.envelope.as_deref(),
+    )?;
     let run = RenderRun::new(&source, &opts)?;
     sim_feeder::signal::install();
     let s = match run.render_to_recording(&a.out, a.force, a.threads, quiet) {

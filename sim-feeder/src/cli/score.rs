@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
+use sim_feeder::envelope::Envelope;
 use sim_feeder::score::{NeesCovariance, RANGE_BIN_M, read_poses_csv, score};
 
 use super::args::SpeedPlusArgs;
@@ -16,11 +17,18 @@ pub(super) struct ScoreArgs {
     poses: PathBuf,
     #[command(flatten)]
     speedplus: SpeedPlusArgs,
+    /// Envelope file whose range the range bins fit (default: the built-in one's 0.2 m bins).
+    #[arg(long)]
+    envelope: Option<PathBuf>,
 }
 
 pub(super) fn run(a: ScoreArgs) -> anyhow::Result<ExitCode> {
     let recs = read_poses_csv(&a.poses)?;
-    let mut m = score(&recs, a.speedplus.thresholds(), RANGE_BIN_M);
+    let bin_m = match &a.envelope {
+        Some(p) => Envelope::load(p)?.range_bin_m(),
+        None => RANGE_BIN_M,
+    };
+    let mut m = score(&recs, a.speedplus.thresholds(), bin_m);
     // poses.csv has the diagonal only (read with zeros off it)
     m.nees_covariance = NeesCovariance::Diagonal;
     outln!("{}", serde_json::to_string_pretty(&m)?);

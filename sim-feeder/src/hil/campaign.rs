@@ -24,6 +24,23 @@ pub struct CampaignFile {
     pub runs: Vec<CampaignEntry>,
     /// Faults injected into every run (a fault campaign).
     pub faults: Option<super::FaultPlan>,
+    /// The target, camera and envelope of every rendered run (a user's own target).
+    #[serde(default)]
+    pub scene: CampaignScene,
+}
+
+/// `[scene]` of a campaign: files relative to the campaign file; the built-in ones where absent.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignScene {
+    /// Target mesh (Wavefront OBJ).
+    pub mesh: Option<std::path::PathBuf>,
+    /// Scale applied to its vertices.
+    pub mesh_scale: Option<f64>,
+    /// Camera file.
+    pub camera: Option<std::path::PathBuf>,
+    /// Envelope file the scenarios are drawn in.
+    pub envelope: Option<std::path::PathBuf>,
 }
 
 /// One `[[run]]` of a campaign.
@@ -71,6 +88,22 @@ pub fn shard_of(runs: Vec<HilRun>, (index, count): (usize, usize)) -> Vec<HilRun
 /// shard of them).
 pub fn campaign_runs(path: &Path, file: &CampaignFile, out: &Path) -> anyhow::Result<Vec<HilRun>> {
     let base = path.parent().unwrap_or(Path::new("."));
+    let sc = &file.scene;
+    if sc.mesh_scale.is_some() && sc.mesh.is_none() {
+        anyhow::bail!("campaign {}: [scene] mesh_scale needs mesh", path.display());
+    }
+    let scene = SceneOptions {
+        mesh: sc
+            .mesh
+            .as_ref()
+            .map(|m| (base.join(m), sc.mesh_scale.unwrap_or(1.0))),
+        ..SceneOptions::default()
+    }
+    .with_files(
+        sc.camera.as_ref().map(|p| base.join(p)).as_deref(),
+        sc.envelope.as_ref().map(|p| base.join(p)).as_deref(),
+    )
+    .with_context(|| format!("campaign {}: [scene]", path.display()))?;
     let mut runs: Vec<HilRun> = Vec::new();
     for (k, e) in file.runs.iter().enumerate() {
         for (mut name, source) in entry_sources(path, base, k + 1, e)? {
@@ -82,7 +115,7 @@ pub fn campaign_runs(path: &Path, file: &CampaignFile, out: &Path) -> anyhow::Re
                 out: out.join(&name),
                 name,
                 source,
-                scene: SceneOptions::default(),
+                scene: scene.clone(),
             });
         }
     }

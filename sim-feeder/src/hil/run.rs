@@ -46,7 +46,10 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
     }
     let collected = drive_node(run, s, &rec)?;
     let records = match_truth(&rec, &recording_path, &collected.poses)?;
-    let mut metrics = score(&records, s.speedplus, RANGE_BIN_M);
+    // range bins that fit the recording's envelope (0.2 m for the built-in one)
+    let bin_m = crate::envelope::Envelope::from_metadata(&rec.info().extra)
+        .map_or(RANGE_BIN_M, |e| e.range_bin_m());
+    let mut metrics = score(&records, s.speedplus, bin_m);
     metrics.deadline_misses = collected.last_health.map_or(0, |h| {
         h.deadline_misses
             .saturating_sub(collected.deadline_misses_before)
