@@ -50,13 +50,38 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
         ),
         None => outln!("  {:<10} none (refinement needs one)", "target"),
     }
+    if let Some(want) = &cfg.model.target_sha256 {
+        outln!("  {:<10} [model] target_sha256 {want} matches", "");
+    }
+    let c = &cfg.camera;
+    let intrinsics = match c.intrinsics() {
+        Some([fx, fy, cx, cy]) => format!("fx {fx} fy {fy} cx {cx} cy {cy} px"),
+        None => "intrinsics from each frame (the config states none)".into(),
+    };
     outln!(
-        "camera     rgb {}x{}, depth {}x{} (matches the model inputs)",
-        cfg.camera.rgb_width,
-        cfg.camera.rgb_height,
-        cfg.camera.depth_width,
-        cfg.camera.depth_height
+        "camera     rgb {}x{}, depth {}x{}, {intrinsics}; {}",
+        c.rgb_width,
+        c.rgb_height,
+        c.depth_width,
+        c.depth_height,
+        match &manifest.camera {
+            Some(m) => format!(
+                "the model's [camera] is the same (trained at fx {} px{})",
+                m.fx_px,
+                m.depth_sigma_per_m2
+                    .map_or_else(String::new, |k| format!(", depth σ {k} m·z²"))
+            ),
+            None => "matches the model inputs (the manifest states no [camera])".into(),
+        }
     );
+    if let Some(k) = manifest.camera.and_then(|m| m.depth_sigma_per_m2)
+        && (k - cfg.refine.depth_sigma_per_m2).abs() > 1e-12
+    {
+        outln!(
+            "           note: [refine] depth_sigma_per_m2 {} differs from the training data's {k}",
+            cfg.refine.depth_sigma_per_m2
+        );
+    }
     outln!(
         "gate       tau_orth {}, tau_det {}, motion gate {} ({} deg/s + {} deg, {} m/s + {} m)",
         cfg.gate.tau_orth,

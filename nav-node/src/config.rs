@@ -69,6 +69,10 @@ pub enum LogFormat {
 pub struct ModelConfig {
     /// Model manifest (relative paths are relative to the config file).
     pub manifest: PathBuf,
+    /// sha256 of the target model the node is meant to fly against (the manifest's
+    /// `[target] sha256`); given, a model folder with another target is refused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_sha256: Option<String>,
 }
 
 /// `[timing]`.

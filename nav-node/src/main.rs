@@ -84,6 +84,21 @@ pub fn load(config: &Path) -> anyhow::Result<(Config, Manifest)> {
     let manifest = Manifest::load(&cfg.manifest_path())
         .with_context(|| format!("config {}: [model] manifest", config.display()))?;
     manifest.verify_files()?;
+    if let Some(want) = &cfg.model.target_sha256 {
+        let got = manifest.target.as_ref().map(|t| t.sha256.as_str());
+        if got.is_none_or(|g| !g.eq_ignore_ascii_case(want)) {
+            anyhow::bail!(
+                "config {}: [model] target_sha256 is {want}, but the model {} has {}: this model \
+                 registers against another target",
+                config.display(),
+                manifest.path.display(),
+                got.map_or_else(
+                    || "no [target]".to_owned(),
+                    |g| format!("target sha256 {g}")
+                ),
+            );
+        }
+    }
     Ok((cfg, manifest))
 }
 

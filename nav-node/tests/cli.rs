@@ -340,6 +340,86 @@ fn check_refuses_what_run_refuses_with_the_same_message() {
     }
 }
 
+/// A copy of the flight model folder in `dir` whose manifest has `from` replaced by `to`.
+fn model_copy(dir: &Path, name: &str, from: &str, to: &str) -> std::path::PathBuf {
+    let src = Path::new(&flight_manifest()).parent().unwrap().to_owned();
+    let dst = dir.join(name);
+    std::fs::create_dir_all(&dst).unwrap();
+    for e in std::fs::read_dir(&src).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, dst.join(p.file_name().unwrap())).unwrap();
+    }
+    let m = dst.join("manifest.toml");
+    let text = std::fs::read_to_string(&m).unwrap();
+    assert!(text.contains(from), "{from}");
+    std::fs::write(&m, text.replacen(from, to, 1)).unwrap();
+    m
+}
+
+#[test]
+fn check_and_run_refuse_a_model_folder_of_another_camera_or_target_naming_both() {
+    let dir = tempfile::tempdir().unwrap();
+    // (model folder, manifest change, what both commands say)
+    let cases = [(
+        "narrow",
+        ("fx_px = 1278.5346817216964\nfy_px", "fx_px = 1900.0\nfy_px"),
+        vec![
+            "config's fx_px is 1278.5346817216964".to_owned(),
+            "the model's".to_owned(),
+            "is 1900".to_owned(),
+            "narrow/manifest.toml".to_owned(),
+        ],
+    )];
+    // a model folder of another target: a cube's target.ply, listed with its own sha256
+    let obj = dir.path().join("cube.obj");
+    std::fs::write(
+        &obj,
+        "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n\
+         f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 3 4 8 7\nf 2 3 7 6\nf 1 5 8 4\n",
+    )
+    .unwrap();
+    let cube = sim_feeder::target_model::TargetModel::from_obj(&obj, 0.1).unwrap();
+    let other = dir.path().join("other-target");
+    let ply = cube.to_ply();
+    let sha = sim_feeder::hil::sha256_hex(&ply);
+    model_copy(
+        dir.path(),
+        "other-target",
+        "cf61cb35f2cf867cb3c6ebbde2e69c1630abc374b9a8f553130dbb3317d8da86",
+        &sha,
+    );
+    std::fs::write(other.join("target.ply"), &ply).unwrap();
+    let cases = cases.into_iter().chain([(
+        "other-target",
+        ("", ""),
+        vec![
+            "target_sha256 is cf61cb35".to_owned(),
+            format!("other-target/manifest.toml has target sha256 {sha}"),
+        ],
+    )]);
+    for (name, (from, to), needles) in cases {
+        let m = if from.is_empty() {
+            dir.path().join(name).join("manifest.toml")
+        } else {
+            model_copy(dir.path(), name, from, to)
+        };
+        let cfg = dir.path().join(format!("{name}.toml"));
+        std::fs::write(
+            &cfg,
+            default_config_anywhere().replace(&flight_manifest(), &m.display().to_string()),
+        )
+        .unwrap();
+        let (ok, _, err) = check(&cfg);
+        assert!(!ok, "{name}: check accepted it");
+        for n in &needles {
+            assert!(err.contains(n), "{name}: `{n}` not in {err}");
+        }
+        let (code, run_err) = run_until_exit(&cfg, name);
+        assert_eq!(code, Some(1), "{name}: {run_err}");
+        assert_eq!(last_line(&run_err), last_line(&err), "{name}");
+    }
+}
+
 #[test]
 fn every_profile_in_deploy_config_passes_check() {
     let dir = tempfile::tempdir().unwrap();

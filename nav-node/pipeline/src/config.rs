@@ -52,6 +52,29 @@ pub struct CameraConfig {
     pub depth_width: u32,
     /// Depth height, pixels.
     pub depth_height: u32,
+    /// RGB focal length along x, pixels: with `fy_px`, `cx_px` and `cy_px`, the camera the node
+    /// flies; the model's `[camera]` must then be the same (`check` and `run` refuse otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fx_px: Option<f64>,
+    /// RGB focal length along y, pixels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fy_px: Option<f64>,
+    /// RGB principal point x, pixels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cx_px: Option<f64>,
+    /// RGB principal point y, pixels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cy_px: Option<f64>,
+}
+
+impl CameraConfig {
+    /// fx, fy, cx, cy when the config gives them (all four, checked by `validate`).
+    pub fn intrinsics(&self) -> Option<[f64; 4]> {
+        match (self.fx_px, self.fy_px, self.cx_px, self.cy_px) {
+            (Some(fx), Some(fy), Some(cx), Some(cy)) => Some([fx, fy, cx, cy]),
+            _ => None,
+        }
+    }
 }
 
 /// `[validation]`: frame content checks.
@@ -300,6 +323,26 @@ impl PipelineConfig {
         ] {
             if v == 0 || v > 8192 {
                 return bad(key, v.to_string(), "must be 1..=8192 pixels");
+            }
+        }
+        let k = [
+            ("camera.fx_px", self.camera.fx_px),
+            ("camera.fy_px", self.camera.fy_px),
+            ("camera.cx_px", self.camera.cx_px),
+            ("camera.cy_px", self.camera.cy_px),
+        ];
+        let given = k.iter().filter(|(_, v)| v.is_some()).count();
+        if given != 0 && given != 4 {
+            let (key, _) = k.iter().find(|(_, v)| v.is_none()).expect("one is missing");
+            return bad(
+                key,
+                "missing".into(),
+                "fx_px, fy_px, cx_px and cy_px go together",
+            );
+        }
+        for (key, v) in k {
+            if let Some(v) = v {
+                positive(key, v)?;
             }
         }
         let f = self.validation.min_valid_depth_fraction;

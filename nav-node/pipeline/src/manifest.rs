@@ -156,6 +156,31 @@ pub struct TargetSpec {
     pub faces: u64,
 }
 
+/// `[camera]`: the camera the model was trained for (the dataset's; written by the training
+/// recipe). Older manifests have none.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct ManifestCamera {
+    /// RGB width, pixels.
+    pub rgb_width: u32,
+    /// RGB height, pixels.
+    pub rgb_height: u32,
+    /// Depth width, pixels.
+    pub depth_width: u32,
+    /// Depth height, pixels.
+    pub depth_height: u32,
+    /// RGB focal length along x, pixels.
+    pub fx_px: f64,
+    /// RGB focal length along y, pixels.
+    pub fy_px: f64,
+    /// RGB principal point x, pixels.
+    pub cx_px: f64,
+    /// RGB principal point y, pixels.
+    pub cy_px: f64,
+    /// Depth noise σ = k·z² of the training data, m per m².
+    #[serde(default)]
+    pub depth_sigma_per_m2: Option<f64>,
+}
+
 /// A parsed manifest.
 #[derive(Debug, Clone, Deserialize)]
 pub struct Manifest {
@@ -172,6 +197,9 @@ pub struct Manifest {
     /// The target model, when the manifest has one.
     #[serde(default)]
     pub target: Option<TargetSpec>,
+    /// The camera the model was trained for, when the manifest says.
+    #[serde(default)]
+    pub camera: Option<ManifestCamera>,
     /// Evaluation results, as recorded.
     #[serde(default)]
     pub evaluation: toml::Table,

@@ -56,9 +56,68 @@ pub enum PipelineError {
         /// Manifest file.
         manifest: String,
     },
+    /// The config's camera is not the one the model was trained for.
+    #[error(
+        "camera: the config's {key} is {config}, the model's ([camera] of {manifest}) is {model}: \
+         this model was trained for another camera"
+    )]
+    Camera {
+        /// Manifest file.
+        manifest: String,
+        /// Key (`fx_px`, …).
+        key: &'static str,
+        /// Config value.
+        config: String,
+        /// Manifest value.
+        model: String,
+    },
     /// The target model file was refused.
     #[error(transparent)]
     Target(#[from] ModelFileError),
+}
+
+/// Refuses a config camera that differs from the model's `[camera]`: sizes, and intrinsics when
+/// the config gives them (relative tolerance 1e-6, what survives the files' decimal round trip).
+fn check_camera(c: &crate::config::CameraConfig, manifest: &Manifest) -> Result<(), PipelineError> {
+    let mismatch = |key: &'static str, config: String, model: String| PipelineError::Camera {
+        manifest: manifest.path.display().to_string(),
+        key,
+        config,
+        model,
+    };
+    let Some(m) = &manifest.camera else {
+        return match c.intrinsics() {
+            Some(_) => Err(mismatch(
+                "fx_px, fy_px, cx_px, cy_px",
+                "given".into(),
+                "not stated (no [camera])".into(),
+            )),
+            None => Ok(()),
+        };
+    };
+    for (key, config, model) in [
+        ("rgb_width", c.rgb_width, m.rgb_width),
+        ("rgb_height", c.rgb_height, m.rgb_height),
+        ("depth_width", c.depth_width, m.depth_width),
+        ("depth_height", c.depth_height, m.depth_height),
+    ] {
+        if config != model {
+            return Err(mismatch(key, config.to_string(), model.to_string()));
+        }
+    }
+    if let Some(k) = c.intrinsics() {
+        let model = [m.fx_px, m.fy_px, m.cx_px, m.cy_px];
+        for ((key, config), model) in ["fx_px", "fy_px", "cx_px", "cy_px"]
+            .into_iter()
+            .zip(k)
+            .zip(model)
+        {
+            if (config - model).abs() > 1e-6 * model.abs().max(1.0) {
+                return Err(mismatch(key, config.to_string(), model.to_string()));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Result of one frame.
@@ -135,6 +194,7 @@ impl Pipeline {
                 });
             }
         }
+        check_camera(&cfg.camera, manifest)?;
         let refiner = match (&manifest.target, cfg.refine.enabled) {
             (_, false) => None,
             (None, true) => {
