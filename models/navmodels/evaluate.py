@@ -7,6 +7,9 @@ the CaDNET ablation; writes flight/manifest.toml and flight/evaluation.json.
 Held-out sequences (new seeds, both backgrounds, the whole envelope): each sequence starts from
 a zero LSTM state; scores are over all frames after the first 5 of each sequence; R is
 projected to SO(3) before scoring (the node's gate does the same).
+
+`--untouched DIR` scores the same way on a second held-out set on which nothing was chosen
+(navmodels.recipe): [evaluation.untouched] in the manifest, "untouched" in evaluation.json.
 """
 
 import argparse
@@ -87,6 +90,7 @@ def main():
     p.add_argument("--eval", required=True)
     p.add_argument("--ablation-rgb", nargs=2, metavar=("FRAME_RUN", "LSTM_RUN"))
     p.add_argument("--ablation-cnn", metavar="FRAME_RUN")
+    p.add_argument("--untouched", metavar="DIR", help="a second held-out dataset, scored like --eval")
     a = p.parse_args()
     t0 = time.time()
     est, true, per_seq = run_pipeline(a.flight, a.eval)
@@ -103,6 +107,11 @@ def main():
             export_set(a.ablation_cnn, None, d)
             results["ablation"]["rgb_depth_cnn"] = geometry.summary(*run_pipeline(d, a.eval)[:2])
     results["ablation"]["full"] = flight
+    if a.untouched:
+        u_est, u_true, u_seq = run_pipeline(a.flight, a.untouched)
+        results["untouched"] = {"flight": geometry.summary(u_est, u_true),
+                                "by_scenario": by_group(u_est, u_true, u_seq, "scenario"),
+                                "by_background": by_group(u_est, u_true, u_seq, "background")}
     with open(os.path.join(a.flight, "export.json")) as f:
         export = json.load(f)
     prov = provenance(a.flight, export)

@@ -53,10 +53,11 @@ def depth_input(depth_f16, turn=None):
     return d * DEPTH_SCALE
 
 
-def pose_loss(pred, target, beta, lam):
+def pose_loss(pred, target, beta, lam, t_mean=T_MEAN_T, t_std=T_STD_T):
+    """t_mean, t_std: the model's translation normalisation (translation_norm), net.py's by default."""
     r_p, r_t = pred[..., :9], target[..., :9]
-    t_p = (pred[..., 9:] - T_MEAN_T) / T_STD_T
-    t_t = (target[..., 9:] - T_MEAN_T) / T_STD_T
+    t_p = (pred[..., 9:] - t_mean) / t_std
+    t_t = (target[..., 9:] - t_mean) / t_std
     m = r_p.reshape(r_p.shape[:-1] + (3, 3))
     eye = torch.eye(3)
     orth = ((m @ m.transpose(-1, -2) - eye) ** 2).sum(dim=(-1, -2))
@@ -82,6 +83,20 @@ class FrameModel(nn.Module):
 
     def forward(self, rgb_pooled, depth):
         return self.head(self.features(rgb_pooled, depth))
+
+
+def set_translation_norm(model, mean, std):
+    """Sets a frame model's translation normalisation (t = raw * std + mean, inside the graph:
+    the Denorm buffers of its head, saved with its weights) instead of net.py's T_MEAN, T_STD."""
+    d = model.head.denorm
+    with torch.no_grad():
+        d.shift[9:] = torch.tensor(mean, dtype=d.shift.dtype)
+        d.scale[9:] = torch.tensor(std, dtype=d.scale.dtype)
+
+
+def translation_norm(frame_head):
+    """(mean, std) of a frame head's translation normalisation, as float32 tensors [3]."""
+    return frame_head.denorm.shift[9:].detach().clone(), frame_head.denorm.scale[9:].detach().clone()
 
 
 def predict_frames(model, ds, idx, batch=64):
@@ -115,6 +130,11 @@ def train_frame(a):
         # the RGB backbone of an RGB-only run starts the fused one
         own.update({k: v for k, v in state.items() if k.startswith("rgb.")})
         model.load_state_dict(own)
+    if a.t_mean is not None or a.t_std is not None:
+        if a.t_mean is None or a.t_std is None:
+            raise SystemExit("--t-mean and --t-std go together")
+        set_translation_norm(model, a.t_mean, a.t_std)
+    t_norm = translation_norm(model.head)
     opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=1e-4)
     n = len(train)
     steps_per_epoch = n // a.batch
@@ -142,7 +162,7 @@ def train_frame(a):
             d = depth_input(train.depth[b], turn)
             y = torch.from_numpy(y)
             lr = cosine_lr(opt, a.lr, step, total, warmup=steps_per_epoch // 2)
-            loss = pose_loss(model(x, d), y, a.beta, a.lam)
+            loss = pose_loss(model(x, d), y, a.beta, a.lam, *t_norm)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -157,7 +177,8 @@ def train_frame(a):
         os.makedirs(a.out, exist_ok=True)
         torch.save(model.state_dict(), os.path.join(a.out, "model.pt"))
     with open(os.path.join(a.out, "train.json"), "w") as f:
-        json.dump({"args": vars(a), "log": log}, f, indent=1)
+        translation = {"mean_m": [float(v) for v in t_norm[0]], "std_m": [float(v) for v in t_norm[1]]}
+        json.dump({"args": vars(a), "translation": translation, "log": log}, f, indent=1)
 
 
 def sequence_features(model, ds, turns=None):
@@ -216,6 +237,10 @@ def train_lstm(a):
     eval_seqs = sequence_features(frame, Dataset(a.eval))
     feats = train_seqs[0][0].shape[1]
     rec = Recurrent(feats, frame.head, hidden=a.hidden)
+    # the LSTM's correction is scaled like the frame head's output (its translation normalisation)
+    t_norm = translation_norm(frame.head)
+    with torch.no_grad():
+        rec.scale.copy_(frame.head.denorm.scale)
     params = [p for n, p in rec.named_parameters() if not n.startswith("frame_head.")]
     opt = torch.optim.AdamW(params, lr=a.lr, weight_decay=1e-4)
     rng = np.random.default_rng(a.seed)
@@ -240,7 +265,7 @@ def train_lstm(a):
             f = f + a.feature_noise * torch.randn_like(f) * f.std()
             y = torch.stack(ys, dim=1)
             cosine_lr(opt, a.lr, step, total, warmup=10)
-            loss = pose_loss(rec.sequence(f), y, a.beta, a.lam)
+            loss = pose_loss(rec.sequence(f), y, a.beta, a.lam, *t_norm)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             nn.utils.clip_grad_norm_(params, 1.0)
@@ -274,6 +299,10 @@ def main():
     f.add_argument("--roll-deg", type=float, default=0.0, help="augmentation: camera roll up to +- this (augment.py)")
     f.add_argument("--tilt-deg", type=float, default=0.0, help="augmentation: camera pan and tilt up to +- this")
     f.add_argument("--turn-prob", type=float, default=0.75, help="share of frames turned when augmenting")
+    f.add_argument("--t-mean", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="translation normalisation mean, m (default net.py's T_MEAN, the mock-up's envelope)")
+    f.add_argument("--t-std", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="translation normalisation std, m (default net.py's T_STD)")
     r = sub.add_parser("lstm", help="LSTM over frozen features")
     r.add_argument("--frame", required=True, help="run folder of the frame model")
     r.add_argument("--epochs", type=int, default=150)
