@@ -491,3 +491,86 @@ fn an_interrupted_render_leaves_neither_the_file_nor_its_partial() {
     );
     assert!(!out.exists() && !partial.exists());
 }
+
+#[test]
+fn render_draws_a_scenario_in_your_envelope_with_your_camera_and_records_both() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let env = dir.path().join("envelope.toml");
+    let text = std::fs::read_to_string(root.join("deploy/envelopes/default.toml"))
+        .unwrap()
+        .replace("range_m = [1.4, 2.6]", "range_m = [2.0, 3.0]")
+        .replace("beta_deg = [-15.0, 15.0]", "beta_deg = [0.0, 10.0]");
+    std::fs::write(&env, text).unwrap();
+    let cam = dir.path().join("camera.toml");
+    std::fs::write(
+        &cam,
+        "[rgb]\nwidth = 200\nheight = 150\nhfov_deg = 16.0\n[depth]\nwidth = 100\nheight = 75\n\
+         sigma_per_m2 = 0.003\n",
+    )
+    .unwrap();
+    let out = dir.path().join("own.mcap");
+    let args = |out: &Path, env: &Path| {
+        vec![
+            "render".to_owned(),
+            "--scenario".into(),
+            "tumble".into(),
+            "--seed".into(),
+            "3".into(),
+            "--frames".into(),
+            "6".into(),
+            "--camera".into(),
+            cam.display().to_string(),
+            "--envelope".into(),
+            env.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let a = args(&out, &env);
+    let o = sim_feeder(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = sim_feeder::recording::Recording::open(&out).unwrap();
+    assert_eq!(rec.camera().rgb.width, 200);
+    assert_eq!(rec.camera().depth.height, 75);
+    let extra = &rec.info().extra;
+    let e = sim_feeder::envelope::Envelope::from_metadata(extra).expect("the envelope recorded");
+    assert_eq!((e.range_m, e.beta_deg), ([2.0, 3.0], [0.0, 10.0]));
+    assert_eq!(extra["envelope_sha256"].len(), 64);
+    assert_eq!(extra["camera_sha256"].len(), 64);
+    assert_eq!(extra["depth_sigma_per_m2"], "0.003");
+    for f in rec.frames().unwrap() {
+        let t = f.unwrap().truth.unwrap().translation;
+        assert!((2.0..=3.0).contains(&t.z), "{t:?}");
+    }
+
+    // an envelope where the target leaves this camera's image: refused, nothing written
+    let near = dir.path().join("near.toml");
+    std::fs::write(
+        &near,
+        std::fs::read_to_string(&env)
+            .unwrap()
+            .replace("range_m = [2.0, 3.0]", "range_m = [0.9, 3.0]"),
+    )
+    .unwrap();
+    let out2 = dir.path().join("near.mcap");
+    let a = args(&out2, &near);
+    let o = sim_feeder(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    refused(&o, &["near.toml", "range_m min 0.9 m", "leaves the"]);
+    assert!(!out2.exists());
+    // a camera flag beside a camera file is a contradiction
+    let o = sim_feeder(&[
+        "render",
+        "--scenario",
+        "tumble",
+        "--seed",
+        "1",
+        "--camera",
+        cam.to_str().unwrap(),
+        "--hfov-deg",
+        "20",
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    refused(&o, &["--hfov-deg", "--camera"]);
+}

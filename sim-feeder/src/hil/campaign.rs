@@ -313,6 +313,56 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_campaign_scene_gives_every_run_its_target_camera_and_envelope() {
+        let dir = tempfile::tempdir().unwrap();
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let default_env =
+            std::fs::read_to_string(root.join("deploy/envelopes/default.toml")).unwrap();
+        std::fs::write(
+            dir.path().join("env.toml"),
+            default_env.replace("[1.4, 2.6]", "[1.5, 2.5]"),
+        )
+        .unwrap();
+        std::fs::copy(
+            root.join("deploy/cameras/default.toml"),
+            dir.path().join("cam.toml"),
+        )
+        .unwrap();
+        let c = dir.path().join("c.toml");
+        let file: CampaignFile = toml::from_str(
+            "[scene]\nmesh = \"sat.obj\"\nmesh_scale = 0.5\ncamera = \"cam.toml\"\nenvelope = \"env.toml\"\n\
+             [[run]]\nscenario = \"tumble\"\nseeds = [1, 2]\n",
+        )
+        .unwrap();
+        let runs = campaign_runs(&c, &file, Path::new("o")).unwrap();
+        assert_eq!(runs.len(), 2);
+        for r in &runs {
+            assert_eq!(r.scene.mesh, Some((dir.path().join("sat.obj"), 0.5)));
+            assert_eq!(
+                r.scene.camera_file.as_ref().unwrap().0,
+                dir.path().join("cam.toml")
+            );
+            let (env, src) = r.scene.envelope.as_ref().unwrap();
+            assert_eq!(env.range_m, [1.5, 2.5]);
+            assert_eq!(src.path, dir.path().join("env.toml"));
+        }
+        // a bad envelope names the campaign, its [scene] and the envelope file
+        std::fs::write(
+            dir.path().join("env.toml"),
+            default_env.replace("[1.4, 2.6]", "[2.6, 1.4]"),
+        )
+        .unwrap();
+        let e = format!(
+            "{:#}",
+            campaign_runs(&c, &file, Path::new("o")).unwrap_err()
+        );
+        assert!(
+            e.contains("c.toml") && e.contains("[scene]") && e.contains("env.toml: range_m"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn campaign_runs_get_one_output_folder_each() {
         let file: CampaignFile = toml::from_str(
             "[[run]]\nscenario = \"tumble\"\nseeds = [3, 4]\n\n\
