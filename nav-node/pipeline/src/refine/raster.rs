@@ -62,6 +62,8 @@ pub struct Raster {
     pub k: Pinhole,
     depth: Vec<f32>,
     face: Vec<u32>,
+    /// x of the ray through each column, (u − cx) / fx, for the current intrinsics.
+    ray_x: Vec<f64>,
     /// Window drawn into by the last render: x0..x1, y0..y1 (exclusive ends).
     pub window: [usize; 4],
 }
@@ -74,6 +76,7 @@ impl Raster {
             k,
             depth: vec![f32::INFINITY; n],
             face: vec![NO_FACE; n],
+            ray_x: vec![0.0; k.width],
             window: [0, 0, 0, 0],
         }
     }
@@ -103,6 +106,11 @@ impl Raster {
             let row = y * self.k.width;
             self.depth[row + x0..row + x1].fill(f32::INFINITY);
             self.face[row + x0..row + x1].fill(NO_FACE);
+        }
+        // the rays of `Pinhole::ray`, by column and by row: the same operations, done once
+        let kk = self.k;
+        for (x, r) in self.ray_x.iter_mut().enumerate() {
+            *r = (x as f64 - kk.cx) / kk.fx;
         }
         let (w, h) = (self.k.width as f64, self.k.height as f64);
         let mut win = [usize::MAX, 0, usize::MAX, 0];
@@ -134,23 +142,41 @@ impl Raster {
                 win[2].min(by0),
                 win[3].max(by1 + 1),
             ];
+            // the edge functions of `edge`, with the same operations in the same order (so the
+            // same bits), the row's term hoisted; the sign flipped for a clockwise face
+            let s = if area > 0.0 { 1.0 } else { -1.0 };
+            let e =
+                [(p[1], p[2]), (p[2], p[0]), (p[0], p[1])].map(|(a, b)| (a, b.0 - a.0, b.1 - a.1));
             for y in by0..=by1 {
-                for x in bx0..=bx1 {
-                    let q = (x as f64, y as f64);
-                    let (w0, w1, w2) = (
-                        edge(p[1], p[2], q),
-                        edge(p[2], p[0], q),
-                        edge(p[0], p[1], q),
-                    );
-                    let inside = if area > 0.0 {
-                        w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0
-                    } else {
-                        w0 <= 0.0 && w1 <= 0.0 && w2 <= 0.0
+                let qy = y as f64;
+                let rows = e.map(|(a, dx, _)| dx * (qy - a.1));
+                let ray_y = (qy - kk.cy) / kk.fy;
+                // where the row enters the triangle: the largest of the edges' crossings that
+                // bound it from the left, less a pixel for rounding (the exact test decides)
+                let mut x_in = bx0 as f64;
+                for (k, (a, _, dy)) in e.iter().enumerate() {
+                    if s * dy < 0.0 {
+                        x_in = x_in.max(a.0 + rows[k] / dy - 1.0);
+                    }
+                }
+                let start = (x_in as usize).clamp(bx0, bx1 + 1); // x_in ≥ bx0 ≥ 0: the floor
+                let mut entered = false;
+                for x in start..=bx1 {
+                    let qx = x as f64;
+                    let w = |k: usize| {
+                        let (a, _, dy) = e[k];
+                        s * (rows[k] - dy * (qx - a.0))
                     };
-                    if !inside {
+                    if !(w(0) >= 0.0 && w(1) >= 0.0 && w(2) >= 0.0) {
+                        // a triangle is convex and each edge function monotonic along the row:
+                        // once left, the row holds no more of it
+                        if entered {
+                            break;
+                        }
                         continue;
                     }
-                    let z = nd / n.dot(&self.k.ray(q.0, q.1));
+                    entered = true;
+                    let z = nd / n.dot(&Vector3::new(self.ray_x[x], ray_y, 1.0));
                     let i = y * self.k.width + x;
                     if z > 0.0 && (z as f32) < self.depth[i] {
                         self.depth[i] = z as f32;

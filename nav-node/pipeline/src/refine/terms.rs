@@ -22,6 +22,18 @@ use nav_msgs::ImagePlane;
 use super::model::Edge;
 use super::raster::{NO_FACE, Pinhole, Raster};
 
+/// (R + G + B) / 3 for every sum of three u8: the same divisions, done once (the edge search
+/// takes four pixels for each of its many grey levels).
+const GREY_OF_SUM: [f64; 766] = {
+    let mut t = [0.0; 766];
+    let mut i = 0;
+    while i < 766 {
+        t[i] = i as f64 / 3.0;
+        i += 1;
+    }
+    t
+};
+
 /// The frame as the refinement reads it.
 #[derive(Debug, Clone, Copy)]
 pub struct FrameView<'a> {
@@ -64,7 +76,7 @@ impl<'a> FrameView<'a> {
     fn grey_px(&self, x: usize, y: usize) -> f64 {
         let o = self.rgb.offset as usize + y * self.rgb.stride as usize + x * 3;
         match self.payload.get(o..o + 3) {
-            Some(p) => (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0,
+            Some(p) => GREY_OF_SUM[p[0] as usize + p[1] as usize + p[2] as usize],
             None => 0.0,
         }
     }
@@ -75,7 +87,9 @@ impl<'a> FrameView<'a> {
         if !(x >= 0.0 && y >= 0.0 && x <= w - 1.0 && y <= h - 1.0) {
             return None;
         }
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        // x, y ≥ 0 here: truncation is the floor (and no libm call where the CPU has no
+        // rounding instruction)
+        let (x0, y0) = (x as usize, y as usize);
         let (x1, y1) = (
             (x0 + 1).min(self.rgb.width as usize - 1),
             (y0 + 1).min(self.rgb.height as usize - 1),
