@@ -348,6 +348,37 @@ def nav_node_config(manifest_path, out_path):
         "camera": {k: cam[k] for k in
                    ("rgb_width", "rgb_height", "depth_width", "depth_height", "fx_px", "fy_px", "cx_px", "cy_px")},
     }
+    # the numbers that follow the model and its sensor, by one fixed rule from the held-out
+    # evaluation ([evaluation], never the untouched set) and the camera, as the flight config's
+    # were set from the flight model's: SO(3) gate at 2.6x / 2.5x the raw estimate's p99.9, the
+    # refinement's prior at the network's RMS error per axis, correction and motion allowances no
+    # tighter than the flight config's and wide enough for the network's error
+    ev = man.get("evaluation", {})
+    notes = {}
+    if "orth_residual_p999" in ev and "det_deviation_p999" in ev:
+        want["gate"] = {
+            "tau_orth": round(max(0.25, 2.6 * ev["orth_residual_p999"]), 3),
+            "tau_det": round(max(0.20, 2.5 * ev["det_deviation_p999"]), 3),
+        }
+        notes["gate"] = "this model's held-out p99.9 x 2.6 (orth) and x 2.5 (det), at least the flight config's"
+    refine = {}
+    if cam.get("depth_sigma_per_m2") is not None:
+        refine["depth_sigma_per_m2"] = cam["depth_sigma_per_m2"]
+    if "rmse_axis_m" in ev and "e_q_mean_deg" in ev:
+        rms_t = [round(float(v), 4) for v in ev["rmse_axis_m"]]
+        # per axis from the mean angle: a rotation error's axes share it, RMS ~ 1.25 x mean / sqrt 3
+        rot = round(1.25 * ev["e_q_mean_deg"] / math.sqrt(3.0), 2)
+        refine["prior_sigma_rot_deg"] = [rot, rot, rot]
+        refine["prior_sigma_t_m"] = rms_t
+        refine["max_correction_deg"] = round(max(12.0, 1.5 * ev.get("e_q_p95_deg", 0.0)), 1)
+        refine["max_correction_m"] = round(max(0.12, 5.0 * max(rms_t)), 3)
+        want.setdefault("gate", {})
+        want["gate"]["motion_margin_deg"] = round(max(15.0, 2.0 * ev.get("e_q_p95_deg", 0.0)), 1)
+        want["gate"]["motion_margin_m"] = round(max(0.15, 5.0 * max(rms_t)), 3)
+        notes["gate"] = "from this model's held-out evaluation (navmodels.recipe, nav_node_config)"
+    if refine:
+        want["refine"] = refine
+        notes["refine"] = "from this model's camera and held-out evaluation (navmodels.recipe, nav_node_config)"
     with open(HIL_CONFIG) as f:
         lines = f.read().splitlines()
     out, section, seen = [], None, {k: set() for k in want}
@@ -366,8 +397,11 @@ def nav_node_config(manifest_path, out_path):
             key = s.split("=", 1)[0].strip()
             if key in want[section]:
                 value_part = line.split("=", 1)[1]
-                # a comment after the value (the values of these keys hold no '#')
+                # a comment after the value (the values of these keys hold no '#'); a value this
+                # model sets gets its own
                 comment = "   #" + value_part.split("#", 1)[1] if "#" in value_part else ""
+                if section in notes:
+                    comment = f"   # {notes[section]}"
                 line = f"{key} = {toml_scalar(want[section][key])}{comment}"
                 seen[section].add(key)
         if s == "":
@@ -380,9 +414,10 @@ def nav_node_config(manifest_path, out_path):
     out.extend(pending)
     header = [
         f"# nav-node configuration for the model in this folder ({man['name']}), written by navmodels.recipe",
-        "# (models/train.sh) from deploy/config/nav-node-hil.toml: [model] and [camera] are this model's,",
-        "# everything else is as there (lockstep pacing, HIL). Its [gate] motion bounds and [refine] numbers",
-        "# were tuned for the built-in mock-up at 1.4-2.6 m: check them for another target, camera or envelope.",
+        "# (models/train.sh) from deploy/config/nav-node-hil.toml: [model] and [camera] are this model's, and",
+        "# so are the SO(3) gate, the motion allowances, and the refinement's depth noise, prior and",
+        "# correction limits (each from the camera or the held-out evaluation by a fixed rule: its comment);",
+        "# everything else is as there (lockstep pacing, HIL), tuned for the built-in mock-up at 1.4-2.6 m.",
         "# Every number carries its unit in its name. `nav-node check --config FILE` explains what it resolved.",
     ]
     # the HIL file's own opening comment describes the HIL file: replaced
