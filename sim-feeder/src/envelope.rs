@@ -259,7 +259,7 @@ impl Envelope {
     /// times a power of ten (0.2 m for the default 1.4–2.6 m).
     pub fn range_bin_m(&self) -> f64 {
         let raw = (self.range_m[1] - self.range_m[0]) / 6.0;
-        if !(raw > 0.0) {
+        if raw.is_nan() || raw <= 0.0 {
             return crate::score::RANGE_BIN_M;
         }
         let p = 10f64.powf(raw.log10().floor());
@@ -302,8 +302,14 @@ impl Envelope {
             steps(self.alpha_deg, 9)
         };
         let (betas, gammas) = (steps(self.beta_deg, 3), steps(self.gamma_deg, 3));
-        // (pixels outside, side, corner signs, attitude) of the worst case
-        let mut worst: Option<(f64, &'static str, (char, char), [f64; 3])> = None;
+        // the worst case: pixels outside, side, corner signs, attitude
+        struct Worst {
+            by_px: f64,
+            side: &'static str,
+            signs: (char, char),
+            attitude: [f64; 3],
+        }
+        let mut worst: Option<Worst> = None;
         for (sx, sy) in [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)] {
             let t = Vector3::new(
                 sx * self.lateral_x_over_z_max * z,
@@ -329,10 +335,15 @@ impl Envelope {
                                 .max_by(|x, y| x.0.total_cmp(&y.0)),
                             };
                             if let Some((d, side)) = outside
-                                && worst.is_none_or(|w| d > w.0)
+                                && worst.as_ref().is_none_or(|w| d > w.by_px)
                             {
                                 let sign = |s: f64| if s > 0.0 { '+' } else { '-' };
-                                worst = Some((d, side, (sign(sx), sign(sy)), [a, b, g]));
+                                worst = Some(Worst {
+                                    by_px: d,
+                                    side,
+                                    signs: (sign(sx), sign(sy)),
+                                    attitude: [a, b, g],
+                                });
                             }
                         }
                     }
@@ -341,24 +352,27 @@ impl Envelope {
         }
         match worst {
             None => Ok(()),
-            Some((by_px, side, (x_sign, y_sign), [alpha, beta, gamma])) => {
-                Err(EnvelopeError::LeavesImage {
-                    path: path.to_owned(),
-                    z_m: z,
-                    x_sign,
-                    x_max: self.lateral_x_over_z_max,
-                    y_sign,
-                    y_max: self.lateral_y_over_z_max,
-                    alpha,
-                    beta,
-                    gamma,
-                    side,
-                    width: k.width,
-                    height: k.height,
-                    by_px,
-                    radius_m,
-                })
-            }
+            Some(Worst {
+                by_px,
+                side,
+                signs: (x_sign, y_sign),
+                attitude: [alpha, beta, gamma],
+            }) => Err(EnvelopeError::LeavesImage {
+                path: path.to_owned(),
+                z_m: z,
+                x_sign,
+                x_max: self.lateral_x_over_z_max,
+                y_sign,
+                y_max: self.lateral_y_over_z_max,
+                alpha,
+                beta,
+                gamma,
+                side,
+                width: k.width,
+                height: k.height,
+                by_px,
+                radius_m,
+            }),
         }
     }
 
