@@ -33,7 +33,6 @@ The dataset config (TOML; paths relative to it; models/README.md):
 """
 
 import argparse
-import hashlib
 import json
 import math
 import os
@@ -82,11 +81,9 @@ SELECTION_SET = "none: one fixed schedule per profile"
 
 
 def sha256_file(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+    from .export import sha256
+
+    return sha256(path)
 
 
 def shown(path):

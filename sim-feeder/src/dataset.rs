@@ -284,10 +284,9 @@ struct TargetRef {
 }
 
 fn file_ref(path: &Path) -> Result<FileRef, DatasetError> {
-    let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
     Ok(FileRef {
         path: path.display().to_string(),
-        sha256: crate::hil::sha256_hex(&bytes),
+        sha256: crate::hil::sha256_file(path).map_err(|e| io_err(path, e))?,
     })
 }
 

@@ -413,7 +413,7 @@ pub fn load_or_default(
         None => Ok((Envelope::default(), None)),
         Some(p) => {
             let e = Envelope::load(p)?;
-            let bytes = std::fs::read(p).map_err(|err| EnvelopeError::Load {
+            let sha256 = crate::hil::sha256_file(p).map_err(|err| EnvelopeError::Load {
                 path: p.to_owned(),
                 message: err.to_string(),
             })?;
@@ -421,7 +421,7 @@ pub fn load_or_default(
                 e,
                 Some(EnvelopeSource {
                     path: p.to_owned(),
-                    sha256: crate::hil::sha256_hex(&bytes),
+                    sha256,
                 }),
             ))
         }

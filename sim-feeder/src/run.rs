@@ -363,23 +363,19 @@ impl RenderRun {
             };
             info.extra.extend(env.metadata(src));
         }
-        if let Some((path, _)) = &opts.camera_file {
-            let bytes = std::fs::read(path).map_err(|e| RunError::Unreadable {
+        let sha = |path: &PathBuf| {
+            crate::hil::sha256_file(path).map_err(|e| RunError::Unreadable {
                 path: path.clone(),
                 message: e.to_string(),
-            })?;
+            })
+        };
+        if let Some((path, _)) = &opts.camera_file {
             info.extra
                 .insert("camera_file".into(), path.display().to_string());
-            info.extra
-                .insert("camera_sha256".into(), crate::hil::sha256_hex(&bytes));
+            info.extra.insert("camera_sha256".into(), sha(path)?);
         }
         if let Some((path, _)) = &opts.mesh {
-            let bytes = std::fs::read(path).map_err(|e| RunError::Unreadable {
-                path: path.clone(),
-                message: e.to_string(),
-            })?;
-            info.extra
-                .insert("mesh_sha256".into(), crate::hil::sha256_hex(&bytes));
+            info.extra.insert("mesh_sha256".into(), sha(path)?);
         }
         let scene = Scene {
             mesh: Arc::new(mesh),

@@ -56,6 +56,11 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
         .collect()
 }
 
+/// sha256 of a file's bytes, hex.
+pub fn sha256_file(path: &std::path::Path) -> std::io::Result<String> {
+    std::fs::read(path).map(|b| sha256_hex(&b))
+}
+
 impl CampaignRecord {
     /// Reads `DIR/campaign.json`, naming the folder and the file in every error.
     pub fn load(dir: &Path) -> anyhow::Result<Self> {

@@ -41,7 +41,8 @@ pub use campaign::{CampaignEntry, CampaignFile, campaign_runs, run_name, shard_o
 pub use criteria::{Criteria, CriterionResult};
 pub use faults::{Fault, FaultKind, FaultPlan, FaultReport};
 pub use merge::{
-    CAMPAIGN_JSON, CAMPAIGN_RECORD_FORMAT, CampaignRecord, merge_shards, sha256_hex, write_whole,
+    CAMPAIGN_JSON, CAMPAIGN_RECORD_FORMAT, CampaignRecord, merge_shards, sha256_file, sha256_hex,
+    write_whole,
 };
 pub use run::run_hil;
 pub use run_mcap::{RUN_MCAP, RUN_METADATA_NAME};
