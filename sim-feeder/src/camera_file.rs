@@ -126,7 +126,12 @@ fn parse(path: &Path, images: Option<ImageSizes>) -> Result<CameraSpec, CameraFi
             "intrinsics given both at the top level and in [rgb]: keep one".into(),
         ));
     }
-    let plane = if has_intrinsics(&flat) { &flat } else { &rgb };
+    // where the intrinsics are, and the key prefix that names them in errors
+    let (plane, table) = if has_intrinsics(&flat) {
+        (&flat, "")
+    } else {
+        (&rgb, "rgb.")
+    };
     let depth = c.depth.unwrap_or_default();
     let size = |table: &str, key: &str, given: Option<u32>, image: Option<u32>| match (given, image)
     {
@@ -146,11 +151,6 @@ fn parse(path: &Path, images: Option<ImageSizes>) -> Result<CameraSpec, CameraFi
     let h = size("rgb", "height", rgb.height, img_rgb.1)?;
     let dw = size("depth", "width", depth.width, img_depth.0)?;
     let dh = size("depth", "height", depth.height, img_depth.1)?;
-    let table = if std::ptr::eq(plane, &flat) {
-        ""
-    } else {
-        "rgb."
-    };
     let camera = match (plane.hfov_deg, plane.fx, plane.fy, plane.cx, plane.cy) {
         (Some(fov), None, None, None, None) => CameraModel::from_fov(w, h, dw, dh, fov),
         (None, Some(fx), Some(fy), Some(cx), Some(cy)) => CameraModel::with_depth_size(

@@ -415,31 +415,14 @@ pub fn write_dataset(
     if spec.singles == 0 && spec.sequences == 0 {
         return Err(DatasetError::Empty);
     }
-    let (mesh, target) = match &inputs.mesh {
-        Some((path, scale)) => {
-            let mesh = Mesh::load_obj(path, *scale)?;
-            let name = mesh.name.clone();
-            (
-                mesh,
-                TargetRef {
-                    name,
-                    mesh: Some(file_ref(path)?),
-                    scale: *scale,
-                },
-            )
-        }
-        None => {
-            let mesh = target::mockup();
-            let name = mesh.name.clone();
-            (
-                mesh,
-                TargetRef {
-                    name,
-                    mesh: None,
-                    scale: 1.0,
-                },
-            )
-        }
+    let mesh = match &inputs.mesh {
+        Some((path, scale)) => Mesh::load_obj(path, *scale)?,
+        None => target::mockup(),
+    };
+    let target = TargetRef {
+        name: mesh.name.clone(),
+        mesh: inputs.mesh.as_ref().map(|(p, _)| file_ref(p)).transpose()?,
+        scale: inputs.mesh.as_ref().map_or(1.0, |(_, s)| *s),
     };
     let cam: CameraSpec = match &inputs.camera {
         Some(p) => camera_file::load(p)?,
