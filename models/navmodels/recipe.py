@@ -104,12 +104,12 @@ def say(msg):
     print(f"[recipe] {msg}", flush=True)
 
 
-def run(cmd, log=None):
+def run(cmd, log=None, append=False):
     """Runs a stage in models/ (its output to the terminal and to `log`); fails the recipe on error."""
     cmd = [str(c) for c in cmd]
     say("$ " + " ".join(shlex.quote(c) for c in cmd))
     t0 = time.time()
-    with open(log, "w") if log else open(os.devnull, "w") as lf:
+    with open(log, "a" if append else "w") if log else open(os.devnull, "w") as lf:
         p = subprocess.Popen(cmd, cwd=MODELS, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
         for line in p.stdout:
             sys.stdout.write(line)
@@ -320,7 +320,16 @@ def train_stage(py, runs, name, args, data, ev, threads, times, expect):
         return out
     cmd = [py, "-m", "navmodels.train", *args, "--threads", threads, "--data", shown(data), "--eval", shown(ev),
            "--out", shown(out)]
-    times[f"train {name}"] = run(cmd, log=out + ".log")
+    stopped = os.path.exists(os.path.join(out, "checkpoint.pt"))
+    if stopped:
+        say(f"train {name}: continuing a stopped run from its checkpoint.pt")
+    # a continued run appends to the log of the one that stopped
+    took = run(cmd, log=out + ".log", append=stopped)
+    if stopped:
+        # the epochs before the stop count too (the stage's own per-epoch times)
+        with open(done) as f:
+            took = sum(e["seconds"] for e in json.load(f)["log"])
+    times[f"train {name}"] = took
     return out
 
 

@@ -116,6 +116,38 @@ def cosine_lr(opt, base, step, total, warmup):
     return lr
 
 
+CHECKPOINT = "checkpoint.pt"
+# arguments that may change between a stopped run and its continuation
+RESUMABLE_CHANGES = {"stop_after"}
+
+
+def checkpoint_args(a):
+    return {k: v for k, v in vars(a).items() if k not in RESUMABLE_CHANGES}
+
+
+def save_checkpoint(a, state):
+    """Everything a run needs to go on after this epoch as if it had never stopped (weights,
+    optimiser, both random generators, step, log), written whole or not at all."""
+    path = os.path.join(a.out, CHECKPOINT)
+    torch.save({"args": checkpoint_args(a), **state}, path + ".part")
+    os.replace(path + ".part", path)
+
+
+def load_checkpoint(a):
+    """The checkpoint of a stopped run of these same arguments in --out, or None. A checkpoint
+    of other arguments is refused (naming them) rather than silently restarted or mixed."""
+    path = os.path.join(a.out, CHECKPOINT)
+    if not os.path.exists(path):
+        return None
+    ckpt = torch.load(path, weights_only=False)
+    want = checkpoint_args(a)
+    diff = {k: (ckpt["args"].get(k), v) for k, v in want.items() if ckpt["args"].get(k) != v}
+    if diff:
+        raise SystemExit(f"[train] {path} is of a run with other arguments (found, given): {diff}; "
+                         "remove it to start afresh")
+    return ckpt
+
+
 def train_frame(a):
     seed_everything(a.seed)
     train, ev = Dataset(a.data), Dataset(a.eval)
@@ -143,7 +175,16 @@ def train_frame(a):
     eval_idx = np.arange(len(ev))[:: max(1, len(ev) // 1500)]
     log = []
     step = 0
-    for epoch in range(a.stop_after or a.epochs):
+    first = 0
+    ckpt = load_checkpoint(a)
+    if ckpt is not None:
+        model.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["opt"])
+        rng.bit_generator.state = ckpt["rng"]
+        torch.set_rng_state(ckpt["torch_rng"])
+        first, step, log = ckpt["epoch"], ckpt["step"], ckpt["log"]
+        print(f"[train] {a.out}: continuing after epoch {first} of {a.epochs} (checkpoint.pt)", flush=True)
+    for epoch in range(first, a.stop_after or a.epochs):
         model.train()
         t0 = time.time()
         perm = rng.permutation(n)
@@ -176,9 +217,15 @@ def train_frame(a):
         print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in m.items()}), flush=True)
         os.makedirs(a.out, exist_ok=True)
         torch.save(model.state_dict(), os.path.join(a.out, "model.pt"))
+        save_checkpoint(a, {"epoch": epoch + 1, "step": step, "model": model.state_dict(), "opt": opt.state_dict(),
+                            "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "log": log})
     with open(os.path.join(a.out, "train.json"), "w") as f:
         translation = {"mean_m": [float(v) for v in t_norm[0]], "std_m": [float(v) for v in t_norm[1]]}
         json.dump({"args": vars(a), "translation": translation, "log": log}, f, indent=1)
+    if (a.stop_after or a.epochs) >= a.epochs:
+        # the schedule is finished: train.json says so, and a stopped run's checkpoint is kept
+        if os.path.exists(os.path.join(a.out, CHECKPOINT)):
+            os.remove(os.path.join(a.out, CHECKPOINT))
 
 
 def sequence_features(model, ds, turns=None):
