@@ -55,7 +55,9 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     }
     let c = &cfg.camera;
     let intrinsics = match c.intrinsics() {
-        Some([fx, fy, cx, cy]) => format!("fx {fx} fy {fy} cx {cx} cy {cy} px"),
+        Some([fx, fy, cx, cy]) => format!(
+            "fx {fx} fy {fy} cx {cx} cy {cy} px (a frame of other intrinsics is rejected, geometry)"
+        ),
         None => "intrinsics from each frame (the config states none)".into(),
     };
     outln!(

@@ -96,6 +96,16 @@ pub enum FrameFault {
         /// fx, fy, cx, cy as sent.
         k: [f32; 4],
     },
+    /// The header's intrinsics are not the configured camera's (`[camera] fx_px`…: the camera
+    /// the model was trained for; `NAV_REJECT_GEOMETRY`).
+    IntrinsicsDiffer {
+        /// `fx`, `fy`, `cx` or `cy`.
+        key: &'static str,
+        /// Value in the header.
+        got: f32,
+        /// The config's value.
+        expected: f32,
+    },
 }
 
 impl FrameFault {
@@ -103,7 +113,9 @@ impl FrameFault {
     pub fn reason(&self) -> u32 {
         match self {
             FrameFault::LayoutVersion { .. } => NAV_REJECT_LAYOUT_VERSION,
-            FrameFault::Geometry { .. } | FrameFault::Intrinsics { .. } => NAV_REJECT_GEOMETRY,
+            FrameFault::Geometry { .. }
+            | FrameFault::Intrinsics { .. }
+            | FrameFault::IntrinsicsDiffer { .. } => NAV_REJECT_GEOMETRY,
             FrameFault::Payload { .. } => NAV_REJECT_PAYLOAD_SIZE,
             FrameFault::SeqRepeat { .. } => NAV_REJECT_SEQ_REPEAT,
             FrameFault::SeqRegression { .. } => NAV_REJECT_SEQ_REGRESSION,
@@ -170,6 +182,10 @@ impl std::fmt::Display for FrameFault {
                 "intrinsics fx {} fy {} cx {} cy {}: not finite, or a focal length not positive",
                 k[0], k[1], k[2], k[3]
             ),
+            FrameFault::IntrinsicsDiffer { key, got, expected } => write!(
+                f,
+                "intrinsics {key} {got} px, the configured camera's is {expected} px ([camera] {key}_px)"
+            ),
             FrameFault::ImageBlank { min, max } => {
                 write!(f, "rgb image is blank (all values in {min}..={max})")
             }
@@ -177,8 +193,13 @@ impl std::fmt::Display for FrameFault {
     }
 }
 
+/// Relative difference between a frame's intrinsics and the configured ones that still counts as
+/// the same camera: far above f32 rounding of a decimal value (6e-8), far below a calibration
+/// change (0.01 px of a 1 278 px focal length is 8e-6).
+pub const INTRINSICS_REL_TOLERANCE: f32 = 1e-6;
+
 /// Geometry the node expects.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geometry {
     /// RGB width.
     pub rgb_width: u32,
@@ -188,6 +209,8 @@ pub struct Geometry {
     pub depth_width: u32,
     /// Depth height.
     pub depth_height: u32,
+    /// fx, fy, cx, cy every frame must carry (the config's `[camera]`, when it gives them).
+    pub intrinsics: Option<[f32; 4]>,
 }
 
 fn plane_end(p: &ImagePlane, bpp: u64) -> u64 {
@@ -279,6 +302,13 @@ pub fn check_header(h: &FrameHeader, payload_len: usize, geo: &Geometry) -> Resu
     if !k.iter().all(|v| v.is_finite()) || h.fx <= 0.0 || h.fy <= 0.0 {
         return Err(FrameFault::Intrinsics { k });
     }
+    if let Some(want) = geo.intrinsics {
+        for ((key, got), expected) in ["fx", "fy", "cx", "cy"].into_iter().zip(k).zip(want) {
+            if (got - expected).abs() > INTRINSICS_REL_TOLERANCE * expected.abs().max(1.0) {
+                return Err(FrameFault::IntrinsicsDiffer { key, got, expected });
+            }
+        }
+    }
     Ok(())
 }
 
@@ -294,6 +324,7 @@ pub(crate) mod tests {
         rgb_height: 281,
         depth_width: 203,
         depth_height: 141,
+        intrinsics: None,
     };
 
     /// A header of the default geometry and its payload length.
@@ -351,6 +382,36 @@ pub(crate) mod tests {
             let e = check_header(&i, n, &GEO).unwrap_err();
             assert_eq!(e.reason(), NAV_REJECT_GEOMETRY, "{e}");
             assert!(e.to_string().starts_with("intrinsics fx"), "{e}");
+        }
+    }
+
+    #[test]
+    fn frames_of_another_camera_are_refused_when_the_config_states_its_intrinsics() {
+        let (h, n) = good();
+        let geo = Geometry {
+            intrinsics: Some([1278.0, 1278.0, 202.0, 140.0]),
+            ..GEO
+        };
+        assert_eq!(check_header(&h, n, &geo), Ok(()));
+        // f32 rounding of the same decimal value is the same camera
+        let mut r = h;
+        r.fx = f32::from_bits(1278.0f32.to_bits() + 1);
+        assert_eq!(check_header(&r, n, &geo), Ok(()));
+        for (k, key) in ["fx", "fy", "cx", "cy"].into_iter().enumerate() {
+            let mut o = h;
+            *[&mut o.fx, &mut o.fy, &mut o.cx, &mut o.cy][k] += 0.5;
+            let e = check_header(&o, n, &geo).unwrap_err();
+            assert_eq!(e.reason(), NAV_REJECT_GEOMETRY, "{e}");
+            let expected = [1278.0, 1278.0, 202.0, 140.0][k];
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "intrinsics {key} {} px, the configured camera's is {expected} px ([camera] {key}_px)",
+                    expected + 0.5
+                )
+            );
+            // without stated intrinsics the node takes the frame's own
+            assert_eq!(check_header(&o, n, &GEO), Ok(()));
         }
     }
 

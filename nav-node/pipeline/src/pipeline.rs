@@ -172,6 +172,7 @@ impl Pipeline {
             rgb_height: cfg.camera.rgb_height,
             depth_width: cfg.camera.depth_width,
             depth_height: cfg.camera.depth_height,
+            intrinsics: cfg.camera.intrinsics().map(|k| k.map(|v| v as f32)),
         };
         for (what, got, expected) in [
             (

@@ -157,7 +157,7 @@ fn a_gate_failure_rolls_back_recomputes_coasts_goes_lost_and_a_reset_reacquires(
 
 #[test]
 fn bad_frames_are_rejected_counted_and_the_next_good_frame_is_processed() {
-    let f = frames(ScenarioKind::Approach, 23, 18);
+    let f = frames(ScenarioKind::Approach, 23, 19);
     let cfg = config();
     let mut p = pipeline(&cfg);
     let mut counts = Counts::default();
@@ -199,33 +199,43 @@ fn bad_frames_are_rejected_counted_and_the_next_good_frame_is_processed() {
         b[..b.len() - 16].to_vec(),
         NAV_REJECT_PAYLOAD_SIZE,
     ));
+    // a sensor of another camera (the config states the model's intrinsics)
+    assert!(cfg.camera.intrinsics().is_some());
+    let (mut h, b) = f[11].clone();
+    h.fx *= 1.01;
+    cases.push(("another camera's fx", h, b, NAV_REJECT_GEOMETRY));
+    let mut seen = [0u64; 32];
     for (name, h, b, reason) in &cases {
+        seen[*reason as usize] += 1;
         let r = p.process(h, b).unwrap();
         counts.add(&r);
         assert_eq!(r.fault.map(|f| f.reason()), Some(*reason), "{name}");
         assert_eq!(r.pose.reject_reason, *reason, "{name}");
         assert_ne!(r.pose.flags & NAV_POSE_FLAG_FRAME_REJECTED, 0, "{name}");
         assert_eq!(r.pose.flags & NAV_POSE_FLAG_VALID, 0, "{name}");
-        assert_eq!(counts.by_reason[*reason as usize], 1, "{name} counted once");
+        assert_eq!(
+            counts.by_reason[*reason as usize], seen[*reason as usize],
+            "{name} counted once"
+        );
     }
     assert_eq!(counts.frames_rejected, cases.len() as u64);
-    // eight rejects in a row: past the limit, LOST
+    // nine rejects in a row: past the limit, LOST
     assert_eq!(p.mode(), Mode::Lost);
     // a good frame is processed again, acquisition starts over
-    let r = p.process(&f[11].0, &f[11].1).unwrap();
+    let r = p.process(&f[12].0, &f[12].1).unwrap();
     assert!(r.fault.is_none());
     assert_eq!(
         (r.pose.mode, r.pose.flags & NAV_POSE_FLAG_VALID),
         (NAV_MODE_ACQUIRING, NAV_POSE_FLAG_VALID)
     );
-    for (h, b) in &f[12..17] {
+    for (h, b) in &f[13..18] {
         p.process(h, b).unwrap();
     }
     assert_eq!(p.mode(), Mode::Tracking);
     // a sensor gap longer than max_gap_ms resets the state and acquisition starts over
-    let mut gap = f[17].0;
+    let mut gap = f[18].0;
     gap.t_ns += (cfg.tracker.max_gap_ms * 2e6) as u64;
-    let r = p.process(&gap, &f[17].1).unwrap();
+    let r = p.process(&gap, &f[18].1).unwrap();
     assert_eq!(r.pose.mode, NAV_MODE_ACQUIRING);
     assert_eq!(r.pose.flags & NAV_POSE_FLAG_CONVERGED, 0);
 }
