@@ -83,7 +83,11 @@ pub struct Refiner {
     model: TargetModel,
     faces_cam: Vec<[Vector3<f64>; 3]>,
     normals_cam: Vec<Vector3<f64>>,
+    /// Front-facing at the last placement.
     front: Vec<bool>,
+    /// Drawn by a render at the last placement: front-facing or in an open part of the model
+    /// (the back faces of a closed part are always hidden, [`TargetModel::closed`]).
+    drawn: Vec<bool>,
     ends_cam: Vec<[Vector3<f64>; 2]>,
     depth_raster: Raster,
     rgb_raster: Raster,
@@ -117,6 +121,7 @@ impl Refiner {
             faces_cam: vec![[Vector3::zeros(); 3]; n],
             normals_cam: vec![Vector3::zeros(); n],
             front: vec![false; n],
+            drawn: vec![true; n],
             ends_cam: vec![[Vector3::zeros(); 2]; model.edges.len()],
             depth_raster: Raster::new(k(grids.depth)),
             rgb_raster: Raster::new(k(grids.rgb)),
@@ -138,6 +143,7 @@ impl Refiner {
             let fc = f.map(|v| r * v + t);
             let n = r * m.normals[i];
             self.front[i] = n.dot(&fc[0]) < 0.0;
+            self.drawn[i] = self.front[i] || !m.closed[i];
             self.faces_cam[i] = fc;
             self.normals_cam[i] = n;
         }
@@ -170,7 +176,8 @@ impl Refiner {
             let kd = frame
                 .k
                 .scaled_to(frame.depth.width as usize, frame.depth.height as usize);
-            self.depth_raster.render(kd, &self.faces_cam);
+            self.depth_raster
+                .render(kd, &self.faces_cam, Some(&self.drawn[..]));
             depth = depth_term(
                 frame,
                 &self.depth_raster,
@@ -189,7 +196,8 @@ impl Refiner {
         let image_iteration =
             iteration.checked_sub(DEPTH_FIRST_ITERATIONS * u32::from(cfg.depth_term));
         if let (true, Some(image_iteration)) = (cfg.image_term, image_iteration) {
-            self.rgb_raster.render(frame.k, &self.faces_cam);
+            self.rgb_raster
+                .render(frame.k, &self.faces_cam, Some(&self.drawn[..]));
             let range = (cfg.edge_search_px * 0.5f64.powi(image_iteration as i32))
                 .max(cfg.edge_search_px / 3.0)
                 .min(32.0);
@@ -339,7 +347,8 @@ impl Refiner {
         let kd = frame
             .k
             .scaled_to(frame.depth.width as usize, frame.depth.height as usize);
-        self.depth_raster.render(kd, &self.faces_cam);
+        self.depth_raster
+            .render(kd, &self.faces_cam, Some(&self.drawn[..]));
         let [x0, x1, y0, y1] = self.depth_raster.window;
         if x1 <= x0 || y1 <= y0 {
             return Vector3::zeros();
@@ -484,7 +493,7 @@ mod tests {
         if depth {
             let kd = k().scaled_to(DW, DH);
             let mut rd = Raster::new(kd);
-            rd.render(kd, &faces);
+            rd.render(kd, &faces, None);
             for y in 0..DH {
                 for x in 0..DW {
                     let z = rd.depth_at(x, y);
@@ -505,7 +514,7 @@ mod tests {
                 height: H * s,
             };
             let mut rf = Raster::new(kf);
-            rf.render(kf, &faces);
+            rf.render(kf, &faces, None);
             let light = Vector3::new(0.3, -0.5, -1.0).normalize();
             for y in 0..H {
                 for x in 0..W {
@@ -570,6 +579,74 @@ mod tests {
         rgb: (W, H),
         depth: (DW, DH),
     };
+
+    #[test]
+    fn a_closed_model_drawn_without_its_back_faces_shows_the_same_pixels() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        assert!(model.closed.iter().all(|c| *c));
+        let mut refiner = Refiner::new(cfg(true, true), model, GRIDS);
+        let (r, t) = truth();
+        for (deg, m) in [(0.0, 0.0), (20.0, 0.03), (75.0, 0.1)] {
+            let (r, t) = perturbed(&r, &t, deg, m);
+            refiner.place(&r, &t);
+            let (mut all, mut culled) = (Raster::new(k()), Raster::new(k()));
+            all.render(k(), &refiner.faces_cam, None);
+            culled.render(k(), &refiner.faces_cam, Some(&refiner.drawn));
+            let (mut drawn, mut front_pixels) = (0, 0);
+            for y in 0..H {
+                for x in 0..W {
+                    let f = all.face_at(x as i64, y as i64);
+                    drawn += usize::from(f != raster::NO_FACE);
+                    front_pixels += usize::from(f != raster::NO_FACE && refiner.front[f as usize]);
+                    assert_eq!(
+                        (culled.face_at(x as i64, y as i64), culled.depth_at(x, y)),
+                        (f, all.depth_at(x, y)),
+                        "pixel {x}, {y} at {deg}°"
+                    );
+                }
+            }
+            assert!(
+                drawn > 1000 && drawn == front_pixels,
+                "{drawn} {front_pixels}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_flight_target_drawn_without_hidden_faces_shows_the_same_surface() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/flight/target.ply");
+        let model = TargetModel::load(&path, 25.0).unwrap();
+        // the bus, panels and instruments are closed parts; one open part is always drawn
+        let closed = model.closed.iter().filter(|c| **c).count();
+        assert!(
+            closed > model.faces.len() * 9 / 10,
+            "{closed} of {}",
+            model.faces.len()
+        );
+        assert!(closed < model.faces.len());
+        let mut refiner = Refiner::new(cfg(true, true), model, GRIDS);
+        for i in 0..12 {
+            let a = i as f64;
+            let r = Rotation3::from_euler_angles(0.5 * a, 1.3 * a, 0.7 * a);
+            let t = Vector3::new(0.02 * (a - 6.0), 0.01 * (3.0 - a), 1.5 + 0.1 * a);
+            refiner.place(&r, &t);
+            let (mut all, mut culled) = (Raster::new(k()), Raster::new(k()));
+            all.render(k(), &refiner.faces_cam, None);
+            culled.render(k(), &refiner.faces_cam, Some(&refiner.drawn));
+            for y in 0..H {
+                for x in 0..W {
+                    // the same depth everywhere; another face only where two are equally near
+                    // (the common edge of two parts)
+                    assert_eq!(
+                        culled.depth_at(x, y),
+                        all.depth_at(x, y),
+                        "{x}, {y} pose {i}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn the_depth_term_alone_recovers_a_known_motion_exactly() {

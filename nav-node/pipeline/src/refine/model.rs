@@ -58,6 +58,12 @@ pub struct TargetModel {
     pub edges: Vec<Edge>,
     /// Radius of the bounding sphere about the target origin, m.
     pub radius: f64,
+    /// Per face: whether it belongs to a closed, outward part of the mesh (a connected set of
+    /// faces whose every edge is run along as often in one direction as in the other, enclosing
+    /// a volume that is not negative: a solid, or a double-sided sheet). A camera outside such
+    /// a part sees only its front faces, so its back faces need not be drawn; the faces of an
+    /// open part (a border, a single-sided panel) are always drawn.
+    pub closed: Vec<bool>,
 }
 
 impl TargetModel {
@@ -114,13 +120,14 @@ impl TargetModel {
                 faces.len()
             ));
         }
-        let edges = edges(&faces, &normals, crease_angle_deg.to_radians().cos());
+        let (edges, closed) = edges(&faces, &normals, crease_angle_deg.to_radians().cos());
         let radius = faces.iter().flatten().map(|p| p.norm()).fold(0.0, f64::max);
         Ok(Self {
             faces,
             normals,
             edges,
             radius,
+            closed,
         })
     }
 }
@@ -131,34 +138,80 @@ fn key(p: &Vector3<f64>) -> [u64; 3] {
     [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
 }
 
-fn edges(faces: &[[Vector3<f64>; 3]], normals: &[Vector3<f64>], crease_cos: f64) -> Vec<Edge> {
+/// The mesh's edges, and per face whether it is in a closed, outward part
+/// ([`TargetModel::closed`]).
+fn edges(
+    faces: &[[Vector3<f64>; 3]],
+    normals: &[Vector3<f64>],
+    crease_cos: f64,
+) -> (Vec<Edge>, Vec<bool>) {
     let mut ids: BTreeMap<[u64; 3], u32> = BTreeMap::new();
     let mut id = |p: &Vector3<f64>| {
         let n = ids.len() as u32;
         *ids.entry(key(p)).or_insert(n)
     };
-    // edge (lower id, higher id) → its end points and faces, in the order faces come
-    type Sides = (Vector3<f64>, Vector3<f64>, Vec<u32>);
+    // edge (lower id, higher id) → its end points, faces in the order they come, and the sum of
+    // their directions along it (+1 lower → higher, −1 back)
+    type Sides = (Vector3<f64>, Vector3<f64>, Vec<u32>, i64);
     let mut by_key: BTreeMap<(u32, u32), Sides> = BTreeMap::new();
     for (f, tri) in faces.iter().enumerate() {
         for k in 0..3 {
             let (p, q) = (tri[k], tri[(k + 1) % 3]);
             let (ip, iq) = (id(&p), id(&q));
-            let (lo, hi, a, b) = if ip < iq {
-                (ip, iq, p, q)
+            let (lo, hi, a, b, dir) = if ip < iq {
+                (ip, iq, p, q, 1)
             } else {
-                (iq, ip, q, p)
+                (iq, ip, q, p, -1)
             };
-            by_key
+            let side = by_key
                 .entry((lo, hi))
-                .or_insert_with(|| (a, b, Vec::new()))
-                .2
-                .push(f as u32);
+                .or_insert_with(|| (a, b, Vec::new(), 0));
+            side.2.push(f as u32);
+            side.3 += dir;
         }
     }
-    by_key
+    // parts: faces joined through their edges (union-find, each face pointing towards its root)
+    let mut root: Vec<usize> = (0..faces.len()).collect();
+    fn find(root: &mut [usize], mut f: usize) -> usize {
+        while root[f] != f {
+            root[f] = root[root[f]];
+            f = root[f];
+        }
+        f
+    }
+    for (_, _, fs, _) in by_key.values() {
+        let a = find(&mut root, fs[0] as usize);
+        for f in &fs[1..] {
+            let b = find(&mut root, *f as usize);
+            root[b] = a;
+        }
+    }
+    let mut open = vec![false; faces.len()];
+    for (_, _, fs, dir) in by_key.values() {
+        if fs.len() < 2 || *dir != 0 {
+            let r = find(&mut root, fs[0] as usize);
+            open[r] = true;
+        }
+    }
+    // six times each part's enclosed volume (divergence theorem over its faces), and the sum
+    // of the terms' sizes for its rounding: outward is a positive volume, and a double-sided
+    // sheet (both sides, no volume) shows its front side only too; inside out is negative
+    let mut volume6 = vec![(0.0f64, 0.0f64); faces.len()];
+    for (f, [a, b, c]) in faces.iter().enumerate() {
+        let r = find(&mut root, f);
+        let v = a.dot(&b.cross(c));
+        volume6[r].0 += v;
+        volume6[r].1 += v.abs();
+    }
+    let closed = (0..faces.len())
+        .map(|f| {
+            let r = find(&mut root, f);
+            !open[r] && volume6[r].0 >= -1e-9 * volume6[r].1
+        })
+        .collect();
+    let edges = by_key
         .into_values()
-        .map(|(a, b, fs)| {
+        .map(|(a, b, fs, _)| {
             let f0 = fs[0];
             let f1 = fs.get(1).copied().unwrap_or(u32::MAX);
             let crease = f1 == u32::MAX
@@ -171,7 +224,8 @@ fn edges(faces: &[[Vector3<f64>; 3]], normals: &[Vector3<f64>], crease_cos: f64)
                 crease,
             }
         })
-        .collect()
+        .collect();
+    (edges, closed)
 }
 
 #[derive(Clone, Copy)]
@@ -401,6 +455,27 @@ mod tests {
         )
     }
 
+    fn cube_vertices() -> Vec<Vector3<f64>> {
+        (0..8)
+            .map(|i| Vector3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
+            .collect()
+    }
+
+    /// A unit cube (vertex i at bits x, y, z of i) as outward triangles.
+    fn cube_triangles() -> Vec<[u32; 3]> {
+        [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [1, 3, 7, 5],
+            [0, 4, 6, 2],
+        ]
+        .iter()
+        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+        .collect()
+    }
+
     #[test]
     fn a_cube_has_outward_faces_and_crease_edges_only() {
         let dir = std::env::temp_dir().join(format!("nav_ply_{}", std::process::id()));
@@ -419,6 +494,22 @@ mod tests {
         assert_eq!(m.edges.iter().filter(|e| e.crease).count(), 12);
         assert!(m.edges.iter().all(|e| e.faces[1] != u32::MAX));
         assert!((m.radius - 3f64.sqrt()).abs() < 1e-12);
+        assert!(m.closed.iter().all(|c| *c));
+        // a closed cube beside the same cube turned inside out, and beside one with a face
+        // missing: only the closed, outward cube's faces may be left out when they face away
+        let (v, tris) = (cube_vertices(), cube_triangles());
+        let moved: Vec<Vector3<f64>> = v.iter().map(|p| p + Vector3::new(3.0, 0.0, 0.0)).collect();
+        let both = [v.clone(), moved].concat();
+        let inward: Vec<[u32; 3]> = tris
+            .iter()
+            .map(|t| [t[0] + 8, t[2] + 8, t[1] + 8])
+            .collect();
+        let open: Vec<[u32; 3]> = tris[1..].iter().map(|t| t.map(|i| i + 8)).collect();
+        for second in [inward, open] {
+            let m = TargetModel::from_mesh(&both, &[tris.clone(), second].concat(), 20.0).unwrap();
+            assert_eq!(&m.closed[..12], &[true; 12]);
+            assert!(m.closed[12..].iter().all(|c| !c));
+        }
         let bad = dir.join("bad.ply");
         std::fs::write(&bad, cube_ascii().replace("4 0 3 2 1", "4 0 3 2 99")).unwrap();
         let e = TargetModel::load(&bad, 20.0).unwrap_err().to_string();
@@ -449,6 +540,11 @@ mod tests {
         assert_eq!(m.normals[0], Vector3::z());
         // a border triangle: all three edges are borders, hence creases
         assert!(m.edges.iter().all(|e| e.crease && e.faces[1] == u32::MAX));
+        assert_eq!(
+            m.closed,
+            [false],
+            "a single triangle is seen from both sides"
+        );
         assert!(
             parse_ply(&b[..b.len() - 2])
                 .unwrap_err()

@@ -94,8 +94,11 @@ impl Raster {
         self.depth[y * self.k.width + x]
     }
 
-    /// Renders the faces (camera frame) with intrinsics `k` (the grid's size stays).
-    pub fn render(&mut self, k: Pinhole, faces: &[[Vector3<f64>; 3]]) {
+    /// Renders the faces (camera frame) with intrinsics `k` (the grid's size stays). With
+    /// `drawn` (one flag per face), only the faces flagged are drawn: the back faces of a
+    /// closed, outward mesh are always behind one of its front faces, so leaving them out
+    /// changes no visible pixel and halves the work.
+    pub fn render(&mut self, k: Pinhole, faces: &[[Vector3<f64>; 3]], drawn: Option<&[bool]>) {
         self.k = Pinhole {
             width: self.k.width,
             height: self.k.height,
@@ -115,7 +118,7 @@ impl Raster {
         let (w, h) = (self.k.width as f64, self.k.height as f64);
         let mut win = [usize::MAX, 0, usize::MAX, 0];
         for (id, tri) in faces.iter().enumerate() {
-            if tri.iter().any(|p| p.z < NEAR_M) {
+            if drawn.is_some_and(|d| !d[id]) || tri.iter().any(|p| p.z < NEAR_M) {
                 continue;
             }
             let p = tri.map(|v| self.k.project(&v));
@@ -223,7 +226,7 @@ mod tests {
         let far = square(2.0, 0.3);
         let near = square(1.0, 0.05);
         let faces = [far[0], far[1], near[0], near[1]];
-        r.render(k, &faces);
+        r.render(k, &faces, None);
         // the centre sees the near square (faces 2, 3), the far one around it
         assert!(matches!(r.face_at(20, 20), 2 | 3));
         assert!(matches!(r.face_at(20, 6), 0 | 1));
@@ -231,7 +234,7 @@ mod tests {
         assert!((r.depth[20 * 41 + 20] - 1.0).abs() < 1e-6);
         // far square spans ±15 px about the centre
         assert_eq!(r.window, [5, 36, 5, 36]);
-        r.render(k, &faces[2..]);
+        r.render(k, &faces[2..], None);
         assert_eq!(r.face_at(20, 6), NO_FACE, "the last window was cleared");
         assert_eq!(r.window, [15, 26, 15, 26]);
     }
