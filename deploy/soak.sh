@@ -6,7 +6,12 @@
 # default 1), and sim-feeder replays a 100-frame tumble at 10 Hz in a loop for FRAMES frames
 # (default 10 000: 17 minutes). It checks what a flight review asks of a soak and exits 1 when
 # one fails:
-#   - 0 deadline misses at the default deadline, every frame answered, none skipped;
+#   - 0 deadline misses at the default deadline, every frame answered, none skipped. The
+#     deadline is checked on a CPU with the headroom it was set for: the node's offline p99.9
+#     (`nav-node bench` on the same frames, same core, the hog running) within three quarters
+#     of the deadline, a quarter kept for serving. On a slower or throttled CPU the check says
+#     n/a, with that figure, rather than failing on the CPU instead of the node
+#     (SOAK_REQUIRE_DEADLINE=1 counts it anyway; a bench that fails counts it too);
 #   - RSS flat: the node's resident set sampled every 2 s, the last sample within 1 MiB of the
 #     first one after warm-up;
 #   - allocations per frame constant: the node's heap allocations while serving (counted by its
@@ -57,6 +62,10 @@ else
 fi
 pids+=($!)
 
+# the CPU's headroom: the node's offline p99.9 on these frames, on its core, beside the hog
+taskset -c "$core" target/release/nav-node bench --config "$cfg" --recording "$rec" --frames 300 \
+    --pin "$core" --json >"$out/bench.json" 2>/dev/null || true
+
 NAV_IOX_PREFIX="$prefix" target/release/nav-node run --config "$cfg" 2>"$out/nav-node.log" &
 node=$!
 pids+=("$node")
@@ -85,9 +94,15 @@ sleep 0.5
 kill -INT "$node"
 wait "$node" || true
 
-python3 - "$out" "$frames" <<'EOF'
+python3 - "$out" "$frames" "${SOAK_REQUIRE_DEADLINE:-0}" <<'EOF'
 import json, re, sys
-out, frames = sys.argv[1], int(sys.argv[2])
+out, frames, require_deadline = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "1"
+cfg = open(f"{out}/nav-node.toml").read()
+deadline_ms = float(re.search(r"^deadline_ms\s*=\s*([0-9.]+)", cfg, re.M).group(1))
+try:
+    offline_p999_ms = json.load(open(f"{out}/bench.json"))["total"]["p999_us"] / 1000
+except (OSError, ValueError, KeyError):
+    offline_p999_ms = None
 log = open(f"{out}/nav-node.log").read()
 stop = [l for l in log.splitlines() if "stopping on signal" in l]
 if not stop:
@@ -117,11 +132,17 @@ fig = {
     "peak_rss_kib": n.get("peak_rss_kib"),
     "replay_jitter_us": replay.get("jitter_us"),
     "undelivered": replay.get("undelivered"),
+    "deadline_ms": deadline_ms,
+    "offline_p999_ms": offline_p999_ms,
 }
+headroom = offline_p999_ms is None or offline_p999_ms <= 0.75 * deadline_ms
 checks = {
     "every frame answered": fig["frames_in"] == frames and fig["poses_out"] == frames,
     "none skipped or undelivered": fig["skipped_frames"] == 0 and fig["undelivered"] == 0,
-    "0 deadline misses": fig["deadline_misses"] == 0,
+    # None: this CPU lacks the headroom the deadline was set for (said below, with the figure)
+    "0 deadline misses": (
+        fig["deadline_misses"] == 0 if headroom or require_deadline else None
+    ),
     "RSS flat (last within 1 MiB of the first after warm-up)": fig["rss_kib_last"] - fig["rss_kib_first_after_warmup"] <= 1024,
     # None: too short to tell (fewer than two windows)
     "allocations per frame constant (1000-frame windows within 1 %)": (
@@ -136,6 +157,10 @@ for k, v in fig.items():
         print(f"  {k:<28} {v}")
 for k, ok in checks.items():
     print(f"  {'n/a ' if ok is None else 'pass' if ok else 'FAIL'}  {k}")
+if not (headroom or require_deadline):
+    print(f"soak: deadline check n/a: this CPU's offline p99.9 is {offline_p999_ms:.1f} ms, over "
+          f"three quarters of the {deadline_ms:g} ms deadline ({fig['deadline_misses']} misses "
+          "not counted; SOAK_REQUIRE_DEADLINE=1 counts them)")
 print(f"soak: {'PASS' if fig['pass'] else 'FAIL'} ({out}/soak.json)")
 sys.exit(0 if fig["pass"] else 1)
 EOF

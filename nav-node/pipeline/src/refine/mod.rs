@@ -454,27 +454,7 @@ mod tests {
 
     /// A box of the given half-sizes about the origin, outward faces.
     fn cuboid(hx: f64, hy: f64, hz: f64) -> TargetModel {
-        let v: Vec<Vector3<f64>> = (0..8)
-            .map(|i| {
-                Vector3::new(
-                    if i & 1 == 0 { -hx } else { hx },
-                    if i & 2 == 0 { -hy } else { hy },
-                    if i & 4 == 0 { -hz } else { hz },
-                )
-            })
-            .collect();
-        let quads = [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [1, 3, 7, 5],
-            [0, 4, 6, 2],
-        ];
-        let tris: Vec<[u32; 3]> = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
+        let (v, tris) = model::tests::box_mesh([hx, hy, hz], Vector3::zeros());
         TargetModel::from_mesh(&v, &tris, 25.0).unwrap()
     }
 

@@ -443,7 +443,7 @@ fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A unit cube as an ASCII PLY with quads, and the same as binary triangles.
@@ -455,25 +455,29 @@ mod tests {
         )
     }
 
-    fn cube_vertices() -> Vec<Vector3<f64>> {
-        (0..8)
-            .map(|i| Vector3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64))
-            .collect()
-    }
-
-    /// A unit cube (vertex i at bits x, y, z of i) as outward triangles.
-    fn cube_triangles() -> Vec<[u32; 3]> {
-        [
+    /// A box of the given half-sizes about `centre`: vertex i at the signs of bits x, y, z of i,
+    /// outward triangles.
+    pub(crate) fn box_mesh(
+        h: [f64; 3],
+        centre: Vector3<f64>,
+    ) -> (Vec<Vector3<f64>>, Vec<[u32; 3]>) {
+        let side = |i: usize, bit: usize| if i & (1 << bit) == 0 { -h[bit] } else { h[bit] };
+        let v = (0..8)
+            .map(|i| centre + Vector3::new(side(i, 0), side(i, 1), side(i, 2)))
+            .collect();
+        let quads = [
             [0, 2, 3, 1],
             [4, 5, 7, 6],
             [0, 1, 5, 4],
             [2, 6, 7, 3],
             [1, 3, 7, 5],
             [0, 4, 6, 2],
-        ]
-        .iter()
-        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-        .collect()
+        ];
+        let tris = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        (v, tris)
     }
 
     #[test]
@@ -497,9 +501,9 @@ mod tests {
         assert!(m.closed.iter().all(|c| *c));
         // a closed cube beside the same cube turned inside out, and beside one with a face
         // missing: only the closed, outward cube's faces may be left out when they face away
-        let (v, tris) = (cube_vertices(), cube_triangles());
-        let moved: Vec<Vector3<f64>> = v.iter().map(|p| p + Vector3::new(3.0, 0.0, 0.0)).collect();
-        let both = [v.clone(), moved].concat();
+        let (v, tris) = box_mesh([0.5; 3], Vector3::repeat(0.5));
+        let (moved, _) = box_mesh([0.5; 3], Vector3::new(3.5, 0.5, 0.5));
+        let both = [v, moved].concat();
         let inward: Vec<[u32; 3]> = tris
             .iter()
             .map(|t| [t[0] + 8, t[2] + 8, t[1] + 8])
