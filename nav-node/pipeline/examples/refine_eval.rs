@@ -11,6 +11,8 @@
 //! for the second run): errors of the published poses, the refined fraction, the covariance's
 //! calibration (mean NEES over 6 degrees of freedom, and the fraction inside the 95 % ellipsoid)
 //! and the refine stage's latency. One JSON object per line on stdout, a table on stderr.
+//! `NAV_DIAG=1` adds to `floor` one line a frame of the combined refinement (verdict, error, each
+//! term's samples, inliers and RMS), for studies of the fit gate.
 
 use std::path::Path;
 
@@ -187,6 +189,7 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(0.03);
+    let diag = std::env::var_os("NAV_DIAG").is_some();
     let target = manifest.target.as_ref().expect("manifest [target]");
     let model = TargetModel::load(&manifest.resolve(&target.file), cfg.refine.crease_angle_deg)?;
     let h0 = &all[0].0;
@@ -229,6 +232,18 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
             acc.e_t.push(et);
             let close = eq < CONVERGED_DEG && (out.t - truth.translation).norm() < CONVERGED_M;
             acc.close += usize::from(close);
+            if diag && name == "both" {
+                // one line a frame for a study of the fit gate: verdict, error, each term's figures
+                println!(
+                    "{}",
+                    serde_json::json!({
+                        "diag": name, "status": out.status, "e_q_deg": eq, "e_t_m": (out.t - truth.translation).norm(),
+                        "iterations": out.iterations, "last_step_chi2": out.last_step_chi2,
+                        "depth_samples": out.depth.samples, "depth_inliers": out.depth.inliers, "depth_rms": out.depth.rms(),
+                        "edge_samples": out.edges.samples, "edge_inliers": out.edges.inliers, "edge_rms": out.edges.rms(),
+                    })
+                );
+            }
             if out.status == NAV_REFINE_OK {
                 acc.ok += 1;
                 acc.ok_close += usize::from(close);
@@ -245,6 +260,9 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
 }
 
 fn pipeline(cfg: &PipelineConfig, manifest: &Manifest, recs: &[String]) -> anyhow::Result<()> {
+    let diag = std::env::var_os("NAV_DIAG").is_some();
+    // the network's error per frame (the refine-off run), beside the refined one in diag lines
+    let mut network_e_q: Vec<f64> = Vec::new();
     for (name, on) in [
         ("network (refine off)", false),
         ("refined (refine on)", true),
@@ -256,16 +274,38 @@ fn pipeline(cfg: &PipelineConfig, manifest: &Manifest, recs: &[String]) -> anyho
         let mut only_refined = Acc::default();
         let mut axis = [0.0f64; 6];
         let mut reasons = [0u64; NAV_REFINE_REASON_SLOTS];
+        let mut frame_index = 0usize;
         for rec in recs {
             p.reset();
             for (h, b, truth) in frames(Path::new(rec))? {
+                let acc_index = frame_index;
+                frame_index += 1;
                 let pose = p.process(&h, &b)?.pose;
                 if pose.flags & NAV_POSE_FLAG_VALID == 0 {
+                    if !on {
+                        network_e_q.push(f64::NAN);
+                    }
                     continue;
                 }
                 let r = so3::rotation_from_row_major(&pose.r);
                 let t = Vector3::from(pose.t);
                 let (eq, et) = errors(&r, &t, &truth);
+                if !on {
+                    network_e_q.push(eq);
+                } else if diag && let Some(out) = p.last_refinement() {
+                    // one line a refined or tried frame, for studies of the fit gate
+                    println!(
+                        "{}",
+                        serde_json::json!({
+                            "diag": "pipeline", "rec": rec, "seq": pose.seq, "mode": pose.mode,
+                            "status": pose.refine_status, "e_q_deg": eq, "e_t_m": (t - truth.translation).norm(),
+                            "network_e_q_deg": network_e_q.get(acc_index).copied().unwrap_or(f64::NAN),
+                            "iterations": pose.refine_iterations,
+                            "depth_samples": out.depth.samples, "depth_inliers": out.depth.inliers, "depth_rms": out.depth.rms(),
+                            "edge_samples": out.edges.samples, "edge_inliers": out.edges.inliers, "edge_rms": out.edges.rms(),
+                        })
+                    );
+                }
                 acc.n += 1;
                 acc.e_q.push(eq);
                 acc.e_t.push(et);
@@ -279,8 +319,11 @@ fn pipeline(cfg: &PipelineConfig, manifest: &Manifest, recs: &[String]) -> anyho
                     axis[k + 3] += e[k] * e[k];
                 }
                 if pose.flags & NAV_POSE_FLAG_REFINED != 0 {
+                    let close = eq < CONVERGED_DEG && (t - truth.translation).norm() < CONVERGED_M;
                     only_refined.n += 1;
                     only_refined.ok += 1;
+                    only_refined.close += usize::from(close);
+                    only_refined.ok_close += usize::from(close);
                     only_refined.e_q.push(eq);
                     only_refined.e_t.push(et);
                     only_refined

@@ -23,7 +23,7 @@ use crate::preprocess::{self, ContentLimits, RgbCoeffs};
 use crate::recurrent::LstmState;
 use crate::refine::model::{ModelFileError, TargetModel};
 use crate::refine::terms::FrameView;
-use crate::refine::{Grids, Refiner, network_covariance};
+use crate::refine::{Grids, Refined, Refiner, network_covariance};
 use crate::so3;
 use crate::tracker::{Outcome, Sequence, Tracker};
 
@@ -150,6 +150,8 @@ pub struct Pipeline {
     /// The last accepted pose was refined: while tracking, a refinement that fails from the
     /// network's estimate is tried again from the last refined pose carried to the frame.
     last_refined: bool,
+    /// What the refinement made of this frame's estimate (None: not refined or not tried).
+    last_refinement: Option<Refined>,
     /// Covariance published with an unrefined valid pose (the network's measured error).
     network_covariance: [[f64; 6]; 6],
     #[cfg(feature = "fault-injection")]
@@ -244,6 +246,7 @@ impl Pipeline {
             tracker: Tracker::new(cfg.tracker, cfg.gate),
             refiner,
             last_refined: false,
+            last_refinement: None,
             network_covariance,
             #[cfg(feature = "fault-injection")]
             fault: None,
@@ -270,6 +273,12 @@ impl Pipeline {
     /// Current mode.
     pub fn mode(&self) -> Mode {
         self.tracker.mode()
+    }
+
+    /// What the refinement made of the last processed frame's estimate, when it ran: the
+    /// published start's outcome, each term's statistics (for evaluation tools).
+    pub fn last_refinement(&self) -> Option<&Refined> {
+        self.last_refinement.as_ref()
     }
 
     /// The LSTM state (for tests and telemetry).
@@ -441,10 +450,11 @@ impl Pipeline {
                     out = second;
                 }
             }
+            self.last_refinement = Some(out);
             pose.refine_status = out.status;
             pose.refine_iterations = iterations;
-            pose.depth_inliers = out.depth_inliers;
-            pose.edge_inliers = out.edge_inliers;
+            pose.depth_inliers = out.depth.inliers;
+            pose.edge_inliers = out.edges.inliers;
             if out.status == NAV_REFINE_OK {
                 (r, t, refined) = (out.r, out.t, true);
                 pose.covariance = out.covariance;
@@ -470,6 +480,7 @@ impl Pipeline {
         payload: &[u8],
     ) -> Result<FrameResult, ModelError> {
         let t_start = Instant::now();
+        self.last_refinement = None;
         let mut lat = [0u32; NAV_STAGE_COUNT];
         let us = |since: Instant| since.elapsed().as_micros().min(u32::MAX as u128) as u32;
         let (seq, t_ns) = (header.seq, header.t_ns);

@@ -348,9 +348,23 @@ fn frames_the_model_does_not_explain_are_not_refined_and_say_why() {
     let r = p.process(&h, &b).unwrap().pose;
     assert_eq!(r.refine_status, NAV_REFINE_NOT_TRIED);
     assert!(r.covariance[0][0].is_infinite() && r.covariance[5][5].is_infinite());
-    // and the next good frame is refined again
+    assert!(
+        p.last_refinement().is_none(),
+        "no refinement for a rejected frame"
+    );
+    // and the next good frame is refined again; what the refinement made of it is the pose's
     let r = p.process(&f[6].0, &f[6].1).unwrap().pose;
     assert_eq!(r.refine_status, NAV_REFINE_OK, "{r:?}");
+    let out = p
+        .last_refinement()
+        .expect("the refinement of the last frame");
+    assert_eq!(out.status, r.refine_status);
+    assert_eq!(
+        (out.depth.inliers, out.edges.inliers),
+        (r.depth_inliers, r.edge_inliers)
+    );
+    assert!(out.depth.inliers <= out.depth.samples && out.edges.inliers <= out.edges.samples);
+    assert!(out.last_step_chi2 < 1.0, "converged: {out:?}");
 }
 
 #[test]

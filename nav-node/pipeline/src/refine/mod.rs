@@ -55,10 +55,14 @@ pub struct Refined {
     pub covariance: [[f64; 6]; 6],
     /// Iterations done.
     pub iterations: u32,
-    /// Depth inliers at the end.
-    pub depth_inliers: u32,
-    /// Edge inliers at the end.
-    pub edge_inliers: u32,
+    /// The depth term's figures at the last iteration (its inliers are the pose's
+    /// `depth_inliers`).
+    pub depth: TermStats,
+    /// The image term's figures at the last iteration (its inliers are the pose's
+    /// `edge_inliers`).
+    pub edges: TermStats,
+    /// The last step's size in the information metric, δᵀHδ (converged below 1).
+    pub last_step_chi2: f64,
 }
 
 /// The covariance of the network's estimate, the refinement's prior: diagonal, from its
@@ -257,8 +261,9 @@ impl Refiner {
             t: t0,
             covariance: network_covariance(&self.cfg),
             iterations: 0,
-            depth_inliers: 0,
-            edge_inliers: 0,
+            depth: TermStats::default(),
+            edges: TermStats::default(),
+            last_step_chi2: f64::INFINITY,
         };
         let k = frame.k;
         if ![k.fx, k.fy, k.cx, k.cy].iter().all(|v| v.is_finite()) || k.fx <= 0.0 || k.fy <= 0.0 {
@@ -295,6 +300,7 @@ impl Refiner {
             let all_terms =
                 !(self.cfg.image_term && self.cfg.depth_term) || it >= DEPTH_FIRST_ITERATIONS;
             let chi2 = (step.transpose() * last.0.h * step)[(0, 0)];
+            out.last_step_chi2 = chi2;
             if all_terms && chi2 < CONVERGED_CHI2 {
                 converged = true;
                 break;
@@ -302,13 +308,10 @@ impl Refiner {
         }
         let (normal, depth, edges) = last;
         (out.r, out.t) = (r, t);
+        (out.depth, out.edges) = (depth, edges);
         if !self.observes_every_direction(&normal.h) {
-            out.depth_inliers = depth.inliers;
-            out.edge_inliers = edges.inliers;
             return out;
         }
-        out.depth_inliers = depth.inliers;
-        out.edge_inliers = edges.inliers;
         out.status = self.fit_gate(&depth, &edges, converged, (&r, &t), (&r0, &t0));
         if out.status == NAV_REFINE_OK {
             let Some(cov) = normal.h.try_inverse() else {
@@ -647,6 +650,11 @@ mod tests {
             eq < 1e-6 && et < 1e-6,
             "rotation {eq} rad, translation {et} m"
         );
+        // exact depth: every depth pixel on the model is an inlier, and what is left is the
+        // depth map's f32 rounding, under the tiny σ (normalised RMS 0.2 here)
+        assert!(out.depth.samples > 500, "{:?}", out.depth);
+        assert_eq!(out.depth.inliers, out.depth.samples, "{:?}", out.depth);
+        assert!(out.depth.rms() < 0.5, "{:?}", out.depth);
     }
 
     /// The image edges exactly where the model's edges project at the true pose: where the
@@ -708,7 +716,10 @@ mod tests {
             eq < 1e-6 && et < 1e-6,
             "rotation {eq} rad, translation {et} m"
         );
-        assert!(out.edge_inliers > 100, "{}", out.edge_inliers);
+        assert!(out.edges.inliers > 100, "{}", out.edges.inliers);
+        // at the truth the exact edges lie on the model's: residuals vanish
+        assert!(out.edges.inliers <= out.edges.samples, "{:?}", out.edges);
+        assert!(out.edges.rms() < 1e-3, "{:?}", out.edges);
     }
 
     #[test]
@@ -728,7 +739,7 @@ mod tests {
         // a degree
         assert!(eq < 0.08, "rotation error {eq}° from 1°");
         assert!((out.t - t).norm() < 0.002, "{}", (out.t - t).norm());
-        assert!(out.edge_inliers > 100, "{}", out.edge_inliers);
+        assert!(out.edges.inliers > 100, "{}", out.edges.inliers);
     }
 
     #[test]

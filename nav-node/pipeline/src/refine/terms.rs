@@ -152,6 +152,9 @@ impl Normal {
 /// What a term measured at one pose.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct TermStats {
+    /// Measurements tried: depth pixels on the model with a depth value; image edge samples
+    /// searched (visible model edge points).
+    pub samples: u32,
     /// Residuals within the outlier threshold.
     pub inliers: u32,
     /// Sum of the inliers' squared normalised residuals.
@@ -206,6 +209,7 @@ pub fn depth_term(
             if z <= 0.0 {
                 continue;
             }
+            stats.samples += 1;
             let ray = raster.k.ray(x as f64, y as f64);
             let p = ray * z;
             let (n, v0) = (normals[f as usize], faces[f as usize][0]);
@@ -454,6 +458,7 @@ pub fn image_term(
             normal.add(&jacobian((p - t).cross(&w3), w3), r, w);
         }
     }
+    stats.samples = samples as u32;
     stats
 }
 
