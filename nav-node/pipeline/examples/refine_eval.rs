@@ -11,8 +11,9 @@
 //! for the second run): errors of the published poses, the refined fraction, the covariance's
 //! calibration (mean NEES over 6 degrees of freedom, and the fraction inside the 95 % ellipsoid)
 //! and the refine stage's latency. One JSON object per line on stdout, a table on stderr.
-//! `NAV_DIAG=1` adds to `floor` one line a frame of the combined refinement (verdict, error, each
-//! term's samples, inliers and RMS), for studies of the fit gate.
+//! `NAV_DIAG=1` adds one JSON line a frame, for studies of the fit gate: to `floor`, of the
+//! combined refinement (verdict, error, iterations, each term's samples, inliers and RMS); to
+//! `pipeline`, of every frame the refinement ran on (the same, with the network's own error).
 
 use std::path::Path;
 
