@@ -147,11 +147,9 @@ impl Backbones {
 }
 
 // One named function per stage, never inlined, so that profilers (deploy/instructions.sh) can
-// attribute instructions to it.
-// Each backbone runs in a function of its own, never inlined, so that profiles and
-// deploy/instructions.sh can tell the two apart. With the same body the compiler would fold the
-// two into one symbol (all of both counted as `rgb_backbone`, none as `depth_backbone`); the
-// marker value, different in each, keeps them apart at the cost of one store.
+// attribute instructions to it. With the same body the compiler would fold the two into one
+// symbol (all of both counted as `rgb_backbone`, none as `depth_backbone`); the marker value,
+// different in each, keeps them apart at the cost of one store.
 #[inline(never)]
 fn rgb_backbone(stage: &mut Stage, out: &mut [f32]) -> Result<(), ModelError> {
     std::hint::black_box(1u8);
