@@ -21,7 +21,7 @@ use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
 use nav_msgs::*;
 use nav_pipeline::manifest::Manifest;
 use nav_pipeline::refine::model::TargetModel;
-use nav_pipeline::refine::terms::FrameView;
+use nav_pipeline::refine::terms::{FrameView, TermStats};
 use nav_pipeline::refine::{Grids, Refiner};
 use nav_pipeline::{Pipeline, PipelineConfig, so3};
 use nav_recording::Recording;
@@ -67,6 +67,11 @@ fn nees(r: &Rotation3<f64>, t: &Vector3<f64>, c: &[[f64; 6]; 6], truth: &Pose) -
         Some(inv) => (e.transpose() * inv * e)[(0, 0)],
         None => f64::NAN,
     }
+}
+
+/// One term's figures in a diagnostic line.
+fn term_json(s: &TermStats) -> serde_json::Value {
+    serde_json::json!({"samples": s.samples, "inliers": s.inliers, "rms": s.rms()})
 }
 
 /// A small deterministic generator (xorshift), for the perturbations.
@@ -240,8 +245,7 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
                     serde_json::json!({
                         "diag": name, "status": out.status, "e_q_deg": eq, "e_t_m": (out.t - truth.translation).norm(),
                         "iterations": out.iterations, "last_step_chi2": out.last_step_chi2,
-                        "depth_samples": out.depth.samples, "depth_inliers": out.depth.inliers, "depth_rms": out.depth.rms(),
-                        "edge_samples": out.edges.samples, "edge_inliers": out.edges.inliers, "edge_rms": out.edges.rms(),
+                        "depth": term_json(&out.depth), "edges": term_json(&out.edges),
                     })
                 );
             }
@@ -302,8 +306,7 @@ fn pipeline(cfg: &PipelineConfig, manifest: &Manifest, recs: &[String]) -> anyho
                             "status": pose.refine_status, "e_q_deg": eq, "e_t_m": (t - truth.translation).norm(),
                             "network_e_q_deg": network_e_q.get(acc_index).copied().unwrap_or(f64::NAN),
                             "iterations": pose.refine_iterations,
-                            "depth_samples": out.depth.samples, "depth_inliers": out.depth.inliers, "depth_rms": out.depth.rms(),
-                            "edge_samples": out.edges.samples, "edge_inliers": out.edges.inliers, "edge_rms": out.edges.rms(),
+                            "depth": term_json(&out.depth), "edges": term_json(&out.edges),
                         })
                     );
                 }
