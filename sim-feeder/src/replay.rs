@@ -7,7 +7,10 @@
 //!   start + t_k − t_0 on the monotonic clock); a subscriber that falls behind by more than its
 //!   buffer loses the newest frame, as with a camera, and the loss is counted. The delay of each
 //!   send against its schedule is the jitter reported.
-//! - `max`: as fast as the slowest subscriber takes frames; nothing is lost.
+//! - `max`: as fast as the slowest subscriber takes frames; nothing is lost. A subscriber makes
+//!   its side of the connection to a new publisher on its first receive, and until then
+//!   iceoryx2 drops a frame that does not fit its buffer instead of blocking: such a frame is
+//!   sent again, from a copy, until the subscriber takes it (see `redeliver`).
 //! - `lockstep`: the next frame goes out only after the pose with the same seq (and time) has
 //!   arrived on `nav/pose`; no pose within the timeout is an error naming the seq.
 
@@ -90,8 +93,12 @@ pub struct ReplaySummary {
     pub pace: Pace,
     /// Frames sent.
     pub frames: u64,
-    /// Frames no subscriber took (realtime pacing only; a full buffer drops the newest).
+    /// Frames no subscriber took: in realtime pacing a full buffer drops the newest; in max
+    /// and lockstep pacing a frame goes to nobody only when no subscriber is there at all.
     pub undelivered: u64,
+    /// Max pacing: frames sent again because they reached none of the subscribers there (one
+    /// that had not yet made its side of the connection).
+    pub resent: u64,
     /// Wall time from the first send to the last, s.
     pub elapsed_s: f64,
     /// Frames per second achieved.
@@ -143,6 +150,18 @@ pub enum ReplayError {
         /// iceoryx2's error.
         #[source]
         source: nav_ipc::IoxSource,
+    },
+    /// Max pacing: a frame reached none of the subscribers there, again and again.
+    #[error(
+        "max pace: frame seq {seq} reached none of the {subscribers} subscriber(s) on `{NAV_FRAMES_SERVICE}` within {waited_s:.1} s (a subscriber that never receives never connects)"
+    )]
+    NotTaken {
+        /// Frame.
+        seq: u64,
+        /// Subscribers the service counted.
+        subscribers: usize,
+        /// Seconds it was tried.
+        waited_s: f64,
     },
     /// Lockstep: no pose for the frame in time.
     #[error(
@@ -230,6 +249,8 @@ pub(crate) fn replay_with(
         .map_or(source.len(), |m| m.min(source.len()));
     let mut progress = Progress::new("replay", total, opts.quiet);
     let mut tally = Tally::new(opts.pace, opts.max_gap);
+    // max pace: the frame being sent, to send again should it reach nobody (`redeliver`)
+    let mut copy = Vec::new();
     while tally.sent < total {
         if ports.node.wait(Duration::ZERO).is_err() {
             tally.interrupted = true;
@@ -240,11 +261,30 @@ pub(crate) fn replay_with(
         else {
             break;
         };
+        let header = *sample.user_header();
+        if opts.pace == Pace::Max {
+            copy.clear();
+            copy.extend_from_slice(sample.payload());
+        }
         let interrupted = || ports.node.wait(Duration::ZERO).is_err();
-        let Some(sent_at) = tally.send(sample, stamp, &interrupted)? else {
+        let Some((sent_at, delivered)) = tally.send(sample, stamp, &interrupted)? else {
             tally.interrupted = true;
             break;
         };
+        if delivered == 0 && opts.pace != Pace::Realtime {
+            let again = match opts.pace {
+                Pace::Max => redeliver(&ports, &copy, header, opts.pose_timeout, &interrupted)?,
+                _ => Redelivery::NoSubscriber,
+            };
+            match again {
+                Redelivery::Taken => tally.resent += 1,
+                Redelivery::NoSubscriber => tally.undelivered += 1,
+                Redelivery::Interrupted => {
+                    tally.interrupted = true;
+                    break;
+                }
+            }
+        }
         // a failed notify only costs the node a wake-up; frames are still in its buffer
         let _ = ports.notifier.notify();
         progress.inc(1);
@@ -407,6 +447,7 @@ struct Tally {
     previous_t_ns: Option<u64>,
     sent: u64,
     undelivered: u64,
+    resent: u64,
     interrupted: bool,
     jitter: Vec<f64>,
     round_trip: Vec<f64>,
@@ -424,6 +465,7 @@ impl Tally {
             previous_t_ns: None,
             sent: 0,
             undelivered: 0,
+            resent: 0,
             interrupted: false,
             jitter: Vec::new(),
             round_trip: Vec::new(),
@@ -433,18 +475,20 @@ impl Tally {
         }
     }
 
-    /// Sends `sample` (realtime: at its scheduled time, measuring the delay); returns when, or
-    /// `None` when `interrupted` said so while it waited.
+    /// Sends `sample` (realtime: at its scheduled time, measuring the delay and counting a
+    /// frame nobody took); returns when, and to how many subscribers, or `None` when
+    /// `interrupted` said so while it waited.
     fn send(
         &mut self,
         sample: FrameSample,
         stamp: FrameStamp,
         interrupted: &dyn Fn() -> bool,
-    ) -> Result<Option<Instant>, ReplayError> {
+    ) -> Result<Option<(Instant, usize)>, ReplayError> {
         let send_err = |e: iceoryx2::port::SendError| ReplayError::Send {
             seq: stamp.seq,
             source: e.into(),
         };
+        let delivered;
         if self.pace == Pace::Realtime {
             let gap_ns = self
                 .previous_t_ns
@@ -464,20 +508,20 @@ impl Tally {
             if !sleep_until(due, interrupted) {
                 return Ok(None);
             }
-            let delivered = sample.send().map_err(send_err)?;
+            delivered = sample.send().map_err(send_err)?;
             self.jitter
                 .push(Instant::now().saturating_duration_since(due).as_secs_f64() * 1e6);
             if delivered == 0 {
                 self.undelivered += 1;
             }
         } else {
-            sample.send().map_err(send_err)?;
+            delivered = sample.send().map_err(send_err)?;
         }
         let sent_at = Instant::now();
         self.first_send.get_or_insert(sent_at);
         self.last_send = sent_at;
         self.sent += 1;
-        Ok(Some(sent_at))
+        Ok(Some((sent_at, delivered)))
     }
 
     fn summary(mut self) -> ReplaySummary {
@@ -488,6 +532,7 @@ impl Tally {
             pace: self.pace,
             frames: self.sent,
             undelivered: self.undelivered,
+            resent: self.resent,
             elapsed_s,
             rate_hz: if elapsed_s > 0.0 {
                 (self.sent.saturating_sub(1)) as f64 / elapsed_s
@@ -506,6 +551,7 @@ fn empty_summary(pace: Pace, interrupted: bool) -> ReplaySummary {
         pace,
         frames: 0,
         undelivered: 0,
+        resent: 0,
         elapsed_s: 0.0,
         rate_hz: 0.0,
         jitter_us: None,
@@ -533,6 +579,70 @@ fn sleep_until(due: Instant, interrupted: &dyn Fn() -> bool) -> bool {
             }
         } else {
             std::thread::yield_now();
+        }
+    }
+}
+
+/// What became of a frame, sent at max pace, that reached no subscriber.
+enum Redelivery {
+    /// Sent again, and a subscriber took it.
+    Taken,
+    /// No subscriber is there: the frame is undelivered, as in realtime pacing.
+    NoSubscriber,
+    /// A signal came first.
+    Interrupted,
+}
+
+/// Max pace: sends a frame (`payload` and `header`, copied before its first send) that reached
+/// none of the subscribers there again, every millisecond, until one takes it. A subscriber
+/// makes its side of the connection to a new publisher on its first receive; until then
+/// iceoryx2 keeps what fits the subscriber's buffer and drops the rest rather than block, so a
+/// subscriber slow to start (a node still loading its models, a loaded machine) would lose
+/// frames otherwise. One that takes none within `timeout` is an error naming the frame.
+fn redeliver(
+    ports: &Ports,
+    payload: &[u8],
+    header: FrameHeader,
+    timeout: Duration,
+    interrupted: &dyn Fn() -> bool,
+) -> Result<Redelivery, ReplayError> {
+    let start = Instant::now();
+    loop {
+        let subscribers = ports
+            .frames_service
+            .dynamic_config()
+            .number_of_subscribers();
+        if subscribers == 0 {
+            return Ok(Redelivery::NoSubscriber);
+        }
+        if start.elapsed() > timeout {
+            return Err(ReplayError::NotTaken {
+                seq: header.seq,
+                subscribers,
+                waited_s: start.elapsed().as_secs_f64(),
+            });
+        }
+        // the subscriber connects when it next receives: wake it, give it the time
+        let _ = ports.notifier.notify();
+        if !sleep_until(Instant::now() + Duration::from_millis(1), interrupted) || interrupted() {
+            return Ok(Redelivery::Interrupted);
+        }
+        let sample = ports
+            .publisher
+            .loan_slice_uninit(payload.len())
+            .map_err(|e| ReplayError::Loan {
+                seq: header.seq,
+                bytes: header.payload_len,
+                source: e.into(),
+            })?;
+        let mut sample = sample.write_from_slice(payload);
+        *sample.user_header_mut() = header;
+        let delivered = sample.send().map_err(|e| ReplayError::Send {
+            seq: header.seq,
+            source: e.into(),
+        })?;
+        if delivered > 0 {
+            return Ok(Redelivery::Taken);
         }
     }
 }

@@ -107,6 +107,23 @@ fn max_pace_delivers_every_frame_intact() {
 }
 
 #[test]
+fn max_pace_sends_again_what_a_subscriber_not_yet_connected_lost() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = recording(dir.path(), ScenarioKind::Tumble);
+    let prefix = Prefix::new("late");
+    let prefix = prefix.as_str();
+    // the probe makes its side of the connection 500 ms after the feeder's publisher appears:
+    // the first 4 frames wait in its buffer, the 5th reaches nobody and must be sent again
+    let p = probe(prefix, FRAMES, &["--connect-late-ms", "500"]);
+    let out = feeder(prefix, &[rec.to_str().unwrap(), "--pace", "max", "--json"]);
+    let s = summary(&out);
+    assert_eq!(s["frames"], FRAMES as u64);
+    assert_eq!(s["undelivered"], 0);
+    assert!(s["resent"].as_u64().unwrap() >= 1, "{s}");
+    assert_eq!(p.received(), expected(&rec));
+}
+
+#[test]
 fn lockstep_waits_for_each_pose() {
     let dir = tempfile::tempdir().unwrap();
     let rec = recording(dir.path(), ScenarioKind::Tumble);

@@ -88,13 +88,18 @@ fn summary_line(s: &ReplaySummary, recorded: u64) -> String {
         })
     };
     format!(
-        "replayed {} of {} frames ({:?}) in {:.2} s: {:.1} frames/s; undelivered {}; jitter {}; round trip {}{}",
+        "replayed {} of {} frames ({:?}) in {:.2} s: {:.1} frames/s; undelivered {}{}; jitter {}; round trip {}{}",
         s.frames,
         recorded,
         s.pace,
         s.elapsed_s,
         s.rate_hz,
         s.undelivered,
+        if s.resent > 0 {
+            format!("; sent again {} (a subscriber not yet connected)", s.resent)
+        } else {
+            String::new()
+        },
         fmt(s.jitter_us),
         fmt(s.round_trip_us),
         if s.interrupted { "; interrupted" } else { "" }

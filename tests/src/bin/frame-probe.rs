@@ -2,11 +2,17 @@
 //! with a pose per frame (lockstep). Prints one line per frame:
 //! `seq t_ns rgb_fnv depth_fnv` (hex), then `done N` — or `error: …` and exit code 1.
 //!
-//! Usage: `frame-probe --prefix P --frames N [--echo] [--timeout-s S] [--delay-ms D]`
+//! Usage: `frame-probe --prefix P --frames N [--echo] [--timeout-s S] [--delay-ms D]
+//! [--connect-late-ms L]`
+//!
+//! `--connect-late-ms L`: once a publisher is on the service, waits L ms before the first
+//! receive, the call in which a subscriber makes its side of the connection (a node slow to
+//! start, a loaded machine).
 
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use iceoryx2::prelude::PortFactory;
 use nav_ipc::{FrameLayout, IpcConfig};
 use nav_msgs::*;
 
@@ -16,6 +22,7 @@ struct Args {
     echo: bool,
     timeout: Duration,
     delay: Duration,
+    connect_late: Option<Duration>,
 }
 
 fn args() -> anyhow::Result<Args> {
@@ -25,6 +32,7 @@ fn args() -> anyhow::Result<Args> {
         echo: false,
         timeout: Duration::from_secs(30),
         delay: Duration::ZERO,
+        connect_late: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
@@ -35,6 +43,9 @@ fn args() -> anyhow::Result<Args> {
             "--echo" => a.echo = true,
             "--timeout-s" => a.timeout = Duration::from_secs_f64(val()?.parse()?),
             "--delay-ms" => a.delay = Duration::from_millis(val()?.parse()?),
+            "--connect-late-ms" => {
+                a.connect_late = Some(Duration::from_millis(val()?.parse()?));
+            }
             other => bail!("unknown argument {other}"),
         }
     }
@@ -65,6 +76,15 @@ fn run() -> anyhow::Result<()> {
     };
     println!("ready");
     let deadline = Instant::now() + a.timeout;
+    if let Some(late) = a.connect_late {
+        while frames.dynamic_config().number_of_publishers() == 0 {
+            if Instant::now() > deadline {
+                bail!("timed out waiting for a publisher");
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        std::thread::sleep(late);
+    }
     let mut got = 0u64;
     let mut last_seq: Option<u64> = None;
     while got < a.frames {
