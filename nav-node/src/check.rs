@@ -104,7 +104,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     let r = &cfg.refine;
     if r.enabled {
         outln!(
-            "refine     on: {}{}{}; {} iterations at most; depth σ {} m·z², edges σ {} px searched ±{} px every {} px; \
+            "refine     on: {}{}{}; {} iterations at most{}; depth σ {} m·z², edges σ {} px searched ±{} px every {} px; \
              fit gate ≥ {} depth / ≥ {} edge inliers, RMS ≤ {}σ, correction ≤ {}° / {} m; network prior σ {:?}° {:?} m; \
              covariance × {} + floor {}° / {} m",
             if r.depth_term { "depth" } else { "" },
@@ -123,6 +123,15 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
                 ""
             },
             r.max_iterations,
+            if r.contour_iterations > 0 && r.depth_term && r.image_term {
+                format!(
+                    ", and {} more for a start whose outer contour in the depth map is off by more than {} px \
+                     (that contour alone, searched ±{} px)",
+                    r.contour_iterations, r.contour_gate_px, r.contour_search_px
+                )
+            } else {
+                String::new()
+            },
             r.depth_sigma_per_m2,
             r.edge_sigma_px,
             r.edge_search_px,

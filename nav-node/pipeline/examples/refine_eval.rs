@@ -14,6 +14,7 @@
 //! `NAV_DIAG=1` adds one JSON line a frame, for studies of the fit gate: to `floor`, of the
 //! combined refinement (verdict, error, iterations, each term's samples, inliers and RMS); to
 //! `pipeline`, of every frame the refinement ran on (the same, with the network's own error).
+//! `NAV_BOTH_ONLY=1`: `floor` with both terms only (a quicker study of the basin).
 
 use std::path::Path;
 
@@ -196,6 +197,8 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
         .and_then(|v| v.parse().ok())
         .unwrap_or(0.03);
     let diag = std::env::var_os("NAV_DIAG").is_some();
+    // NAV_BOTH_ONLY: the two terms together only (a quicker study of the basin)
+    let both_only = std::env::var_os("NAV_BOTH_ONLY").is_some();
     let target = manifest.target.as_ref().expect("manifest [target]");
     let model = TargetModel::load(&manifest.resolve(&target.file), cfg.refine.crease_angle_deg)?;
     let h0 = &all[0].0;
@@ -209,6 +212,9 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
         ("image term", false, true),
         ("both", true, true),
     ] {
+        if both_only && name != "both" {
+            continue;
+        }
         let mut rc = cfg.refine;
         (rc.enabled, rc.depth_term, rc.image_term) = (true, depth, image);
         // the perturbation is the prior here: its size is what the prior should say
@@ -244,7 +250,7 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
                     "{}",
                     serde_json::json!({
                         "diag": name, "status": out.status, "e_q_deg": eq, "e_t_m": (out.t - truth.translation).norm(),
-                        "iterations": out.iterations, "last_step_chi2": out.last_step_chi2,
+                        "iterations": out.iterations, "last_step_chi2": out.last_step_chi2, "coarse": out.coarse,
                         "depth": term_json(&out.depth), "edges": term_json(&out.edges),
                     })
                 );

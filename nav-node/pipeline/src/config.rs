@@ -158,6 +158,18 @@ pub struct RefineConfig {
     pub edge_search_px: f64,
     /// Spacing of the points sampled along each model edge, px.
     pub edge_step_px: f64,
+    /// Image iterations, first of all, in which the target's outer contour is located in the
+    /// depth map's valid pixels rather than in the image's grey levels (0: none; needs the
+    /// depth term): the background gives no depth, so that contour has no clutter, and it is
+    /// searched further, which widens the basin; the grey-level search then refines it.
+    pub contour_iterations: u32,
+    /// Distance searched for the outer contour in the depth map either side of the model's, in
+    /// RGB px.
+    pub contour_search_px: f64,
+    /// A refinement goes through the coarse stage when, after the depth's first iterations,
+    /// the outer contour is off by more than this (RMS, RGB px) or fewer than half its points
+    /// are found near it; otherwise the grey levels start at once.
+    pub contour_gate_px: f64,
     /// Smallest grey-level step across an image edge, DN.
     pub edge_min_contrast_dn: f64,
     /// Faces meeting at more than this angle make an edge seen in the image, deg.
@@ -212,6 +224,8 @@ impl RefineConfig {
             ("refine.edge_sigma_px", self.edge_sigma_px),
             ("refine.edge_search_px", self.edge_search_px),
             ("refine.edge_step_px", self.edge_step_px),
+            ("refine.contour_search_px", self.contour_search_px),
+            ("refine.contour_gate_px", self.contour_gate_px),
             ("refine.edge_min_contrast_dn", self.edge_min_contrast_dn),
             ("refine.crease_angle_deg", self.crease_angle_deg),
             ("refine.huber_sigmas", self.huber_sigmas),
@@ -267,6 +281,9 @@ impl Default for RefineConfig {
             edge_sigma_px: 1.0,
             edge_search_px: 5.0,
             edge_step_px: 3.0,
+            contour_iterations: 3,
+            contour_search_px: 16.0,
+            contour_gate_px: 3.0,
             edge_min_contrast_dn: 6.0,
             crease_angle_deg: 25.0,
             huber_sigmas: 1.5,

@@ -23,8 +23,8 @@ use crate::so3;
 use model::TargetModel;
 use raster::{Pinhole, Raster};
 use terms::{
-    EdgeFinder, EdgeSearch, FrameView, GreySearch, Normal, Robust, TermStats, depth_term,
-    image_term,
+    ContourSearch, EdgeFinder, EdgeSearch, FrameView, GreySearch, Normal, Robust, TermStats,
+    depth_term, image_term,
 };
 
 /// Most image edge samples per iteration.
@@ -63,6 +63,8 @@ pub struct Refined {
     pub edges: TermStats,
     /// The last step's size in the information metric, δᵀHδ (converged below 1).
     pub last_step_chi2: f64,
+    /// It went through the coarse stage (the outer contour, from the depth map, was off).
+    pub coarse: bool,
 }
 
 /// The covariance of the network's estimate, the refinement's prior: diagonal, from its
@@ -96,6 +98,8 @@ pub struct Refiner {
     depth_raster: Raster,
     rgb_raster: Raster,
     prior_info: Vector6<f64>,
+    /// This refinement goes through the coarse stage (set at its first image iteration).
+    coarse: bool,
 }
 
 /// Grid sizes the refinement works on.
@@ -132,12 +136,22 @@ impl Refiner {
             cfg,
             model,
             prior_info,
+            coarse: false,
         }
     }
 
     /// The settings it was built with.
     pub fn config(&self) -> RefineConfig {
         self.cfg
+    }
+
+    /// Image iterations of this refinement's coarse stage.
+    fn coarse_iterations(&self) -> u32 {
+        if self.coarse {
+            self.cfg.contour_iterations
+        } else {
+            0
+        }
     }
 
     /// Places the model at (r, t): faces, normals and edge ends in the camera frame.
@@ -202,27 +216,74 @@ impl Refiner {
         if let (true, Some(image_iteration)) = (cfg.image_term, image_iteration) {
             self.rgb_raster
                 .render(frame.k, &self.faces_cam, Some(&self.drawn[..]));
-            let range = (cfg.edge_search_px * 0.5f64.powi(image_iteration as i32))
-                .max(cfg.edge_search_px / 3.0)
-                .min(32.0);
-            edges = image_term(
-                frame,
-                &self.rgb_raster,
-                &self.model.edges,
-                &self.ends_cam,
-                &self.front,
-                t,
-                &EdgeSearch {
-                    range_px: range,
-                    step_px: cfg.edge_step_px,
-                    min_contrast: cfg.edge_min_contrast_dn,
-                    sigma_px: cfg.edge_sigma_px,
-                    max_samples: MAX_EDGE_SAMPLES,
-                },
-                &robust,
-                finder,
-                &mut normal,
-            );
+            let search = |range_px, contour| EdgeSearch {
+                range_px,
+                step_px: cfg.edge_step_px,
+                min_contrast: cfg.edge_min_contrast_dn,
+                sigma_px: cfg.edge_sigma_px,
+                max_samples: MAX_EDGE_SAMPLES,
+                contour,
+            };
+            let contour = ContourSearch {
+                range_px: cfg.contour_search_px,
+            };
+            // the first image iteration looks at the outer contour in the depth map: a start
+            // whose contour is off by more than the grey-level search can follow goes through
+            // the coarse stage (the contour alone, searched further: a wide basin) first
+            if image_iteration == 0 && cfg.contour_iterations > 0 && cfg.depth_term {
+                let mut probe = Normal::zero();
+                let stats = image_term(
+                    frame,
+                    &self.rgb_raster,
+                    &self.model.edges,
+                    &self.ends_cam,
+                    &self.front,
+                    t,
+                    &search(0.0, Some(contour)),
+                    &robust,
+                    finder,
+                    &mut probe,
+                );
+                let rms_px = stats.rms() * terms::depth_pixel_px(frame);
+                self.coarse = 2 * stats.inliers < stats.samples || rms_px > cfg.contour_gate_px;
+                if self.coarse {
+                    normal.h += probe.h;
+                    normal.g += probe.g;
+                    edges = stats;
+                }
+            }
+            let coarse_iterations = self.coarse_iterations();
+            if image_iteration >= coarse_iterations {
+                let grey_iteration = image_iteration - coarse_iterations;
+                let range = (cfg.edge_search_px * 0.5f64.powi(grey_iteration as i32))
+                    .max(cfg.edge_search_px / 3.0)
+                    .min(32.0);
+                edges = image_term(
+                    frame,
+                    &self.rgb_raster,
+                    &self.model.edges,
+                    &self.ends_cam,
+                    &self.front,
+                    t,
+                    &search(range, None),
+                    &robust,
+                    finder,
+                    &mut normal,
+                );
+            } else if image_iteration > 0 {
+                edges = image_term(
+                    frame,
+                    &self.rgb_raster,
+                    &self.model.edges,
+                    &self.ends_cam,
+                    &self.front,
+                    t,
+                    &search(0.0, Some(contour)),
+                    &robust,
+                    finder,
+                    &mut normal,
+                );
+            }
         }
         // the network's estimate: residual (log(R R_nᵀ), t − t_n), identity Jacobian
         let (rn, tn) = prior;
@@ -264,6 +325,7 @@ impl Refiner {
             depth: TermStats::default(),
             edges: TermStats::default(),
             last_step_chi2: f64::INFINITY,
+            coarse: false,
         };
         let k = frame.k;
         if ![k.fx, k.fy, k.cx, k.cy].iter().all(|v| v.is_finite()) || k.fx <= 0.0 || k.fy <= 0.0 {
@@ -275,7 +337,10 @@ impl Refiner {
         }
         let mut converged = false;
         let mut last = (Normal::zero(), TermStats::default(), TermStats::default());
-        for it in 0..self.cfg.max_iterations {
+        self.coarse = false;
+        let mut it = 0;
+        // the coarse stage's iterations come on top of the limit
+        while it < self.cfg.max_iterations + self.coarse_iterations() {
             last = self.linearise(frame, &r, &t, (&r0, &t0), it, finder);
             out.iterations = it + 1;
             let Some(chol) = last.0.h.cholesky() else {
@@ -297,16 +362,19 @@ impl Refiner {
             }
             r = so3::exp(&w) * r;
             t += v;
-            let all_terms =
-                !(self.cfg.image_term && self.cfg.depth_term) || it >= DEPTH_FIRST_ITERATIONS;
+            // converged only once every term is in, the grey levels locating every edge
+            let all_terms = !(self.cfg.image_term && self.cfg.depth_term)
+                || it >= DEPTH_FIRST_ITERATIONS + self.coarse_iterations();
             let chi2 = (step.transpose() * last.0.h * step)[(0, 0)];
             out.last_step_chi2 = chi2;
             if all_terms && chi2 < CONVERGED_CHI2 {
                 converged = true;
                 break;
             }
+            it += 1;
         }
         let (normal, depth, edges) = last;
+        out.coarse = self.coarse;
         (out.r, out.t) = (r, t);
         (out.depth, out.edges) = (depth, edges);
         if !self.observes_every_direction(&normal.h) {
@@ -740,6 +808,45 @@ mod tests {
         assert!(eq < 0.08, "rotation error {eq}° from 1°");
         assert!((out.t - t).norm() < 0.002, "{}", (out.t - t).norm());
         assert!(out.edges.inliers > 100, "{}", out.edges.inliers);
+    }
+
+    #[test]
+    fn a_far_start_goes_through_the_contour_stage_and_converges() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (h, b) = frame(&model, &r, &t, true, true);
+        let mut c = cfg(true, true);
+        (c.contour_iterations, c.max_iterations) = (3, 10);
+        // the prior as wide as the start's error, as in the basin's measurement
+        (c.prior_sigma_rot_deg, c.prior_sigma_t_m) = ([10.0 / 3f64.sqrt(); 3], [0.05; 3]);
+        let mut refiner = Refiner::new(c, model.clone(), GRIDS);
+        let (r0, t0) = perturbed(&r, &t, 10.0, 0.08);
+        let out = refiner.refine(&view(&h, &b), r0, t0);
+        assert!(
+            out.coarse,
+            "a contour 10° and 8 cm off takes the coarse stage: {out:?}"
+        );
+        assert_eq!(out.status, NAV_REFINE_OK, "{out:?}");
+        let (eq, et) = (
+            so3::angle_between(&out.r, &r).to_degrees(),
+            (out.t - t).norm(),
+        );
+        assert!(eq < 0.1 && et < 0.001, "rotation {eq}°, translation {et} m");
+        // a start close to the truth goes straight to the grey levels: the same iterations
+        // as without the stage, the same pose to the bit
+        let (r1, t1) = perturbed(&r, &t, 1.0, 0.005);
+        let near = refiner.refine(&view(&h, &b), r1, t1);
+        assert!(!near.coarse, "{near:?}");
+        let without = Refiner::new(
+            RefineConfig {
+                contour_iterations: 0,
+                ..c
+            },
+            model,
+            GRIDS,
+        )
+        .refine(&view(&h, &b), r1, t1);
+        assert_eq!(near, without);
     }
 
     #[test]

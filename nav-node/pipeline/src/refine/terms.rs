@@ -250,6 +250,77 @@ pub struct EdgeSearch {
     pub sigma_px: f64,
     /// Most samples per iteration.
     pub max_samples: usize,
+    /// Where set, the target's outer contour is located in the depth map (see
+    /// [`contour_search`]) instead of the grey levels.
+    pub contour: Option<ContourSearch>,
+}
+
+/// The outer contour's search in the depth map's valid pixels.
+#[derive(Debug, Clone, Copy)]
+pub struct ContourSearch {
+    /// Search range either side, RGB px.
+    pub range_px: f64,
+}
+
+/// Which way from `u` along ±`n` the background is, for a sample of a model edge drawn at the
+/// current pose: `Some(1.0)` along `n`, `Some(-1.0)` against it, when the model is drawn on
+/// one side (by one of the edge's faces) and nothing on the other, i.e. a point of the outer
+/// contour; `None` otherwise (a crease, or a silhouette in front of another part).
+fn background_side(raster: &Raster, e: &Edge, u: (f64, f64), n: (f64, f64)) -> Option<f64> {
+    const AWAY_PX: f64 = 2.0;
+    let at = |s: f64| {
+        raster.face_at(
+            (u.0 + s * n.0).round() as i64,
+            (u.1 + s * n.1).round() as i64,
+        )
+    };
+    let ours = |f: u32| f != NO_FACE && (f == e.faces[0] || f == e.faces[1]);
+    let (plus, minus) = (at(AWAY_PX), at(-AWAY_PX));
+    match (plus == NO_FACE, minus == NO_FACE) {
+        (true, false) if ours(minus) => Some(1.0),
+        (false, true) if ours(plus) => Some(-1.0),
+        _ => None,
+    }
+}
+
+/// The outer contour near `u` (RGB px) along `out`, the unit normal towards the background, as
+/// the depth map sees it: the background gives no depth (too far for the sensor), so the
+/// contour is where the last valid depth pixel along the line gives way to the background.
+/// Depth has holes inside the target (where its surface has too little contrast), never
+/// outside, so the last valid pixel is taken, not the first invalid one. Returns the signed
+/// offset along `out`, RGB px; `None` when no valid pixel lies on the line or no background is
+/// seen beyond the last one within `range_px`.
+fn contour_search(
+    frame: &FrameView<'_>,
+    u: (f64, f64),
+    out: (f64, f64),
+    range_px: f64,
+) -> Option<f64> {
+    const STEP_PX: f64 = 0.5;
+    let (w, h) = (frame.rgb.width as f64, frame.rgb.height as f64);
+    let (dw, dh) = (frame.depth.width as usize, frame.depth.height as usize);
+    let sx = (dw.max(2) as f64 - 1.0) / (w.max(2.0) - 1.0);
+    let sy = (dh.max(2) as f64 - 1.0) / (h.max(2.0) - 1.0);
+    let steps = (range_px / STEP_PX).ceil() as i64;
+    let valid = |s: f64| {
+        let (x, y) = ((u.0 + s * out.0) * sx, (u.1 + s * out.1) * sy);
+        if !(x >= -0.5 && y >= -0.5) {
+            return false;
+        }
+        let (x, y) = ((x + 0.5) as usize, (y + 0.5) as usize);
+        x < dw && y < dh && frame.depth_at(x, y) > 0.0
+    };
+    let last = (-steps..=steps)
+        .rev()
+        .map(|k| k as f64 * STEP_PX)
+        .find(|s| valid(*s))?;
+    // the contour lies between the last valid sample and the next, invalid one; a depth pixel
+    // of background beyond it at least
+    let beyond = range_px - last;
+    if beyond < 1.0 / sx.min(sy) {
+        return None;
+    }
+    Some(last + 0.5 * STEP_PX)
 }
 
 /// Whether the model edge is seen in the image at this pose: silhouette or visible crease.
@@ -359,6 +430,8 @@ const PER_EDGE: usize = 48;
 struct Found {
     p: Vector3<f64>,
     off: f64,
+    /// σ of its position, px.
+    sigma: f64,
 }
 
 /// The image term at the pose of the model edges' camera-frame end points `ends` (the same
@@ -418,9 +491,28 @@ pub fn image_term(
             if !seen {
                 continue;
             }
-            samples += 1;
-            if let Some(off) = finder.find(frame, index, u, n, search_cfg) {
-                found[m] = Found { p, off };
+            let hit = match search_cfg.contour {
+                // the outer contour alone, in the depth map: the other edges (creases,
+                // silhouettes in front of other parts) would be found in the grey levels, with
+                // the clutter a wide search meets there
+                Some(c) => {
+                    let Some(side) = background_side(raster, e, u, n) else {
+                        continue;
+                    };
+                    samples += 1;
+                    // a depth pixel's width, in RGB px, is the contour's position noise
+                    contour_search(frame, u, (side * n.0, side * n.1), c.range_px)
+                        .map(|off| (side * off, depth_pixel_px(frame)))
+                }
+                None => {
+                    samples += 1;
+                    finder
+                        .find(frame, index, u, n, search_cfg)
+                        .map(|off| (off, search_cfg.sigma_px))
+                }
+            };
+            if let Some((off, sigma)) = hit {
+                found[m] = Found { p, off, sigma };
                 offs[m] = off;
                 m += 1;
             }
@@ -443,9 +535,9 @@ pub fn image_term(
         }
         for f in found[..m].iter().filter(|f| (f.off - med).abs() <= tol) {
             let (p, r) = (f.p, -f.off);
-            let zr = r / search_cfg.sigma_px;
+            let zr = r / f.sigma;
             stats.count(zr, robust);
-            let w = robust.weight(zr) / (search_cfg.sigma_px * search_cfg.sigma_px);
+            let w = robust.weight(zr) / (f.sigma * f.sigma);
             if w <= 0.0 {
                 continue;
             }
@@ -460,6 +552,12 @@ pub fn image_term(
     }
     stats.samples = samples as u32;
     stats
+}
+
+/// Width of a depth pixel in RGB px (the larger of the two axes').
+pub fn depth_pixel_px(frame: &FrameView<'_>) -> f64 {
+    let ratio = |rgb: u32, depth: u32| (rgb.max(2) as f64 - 1.0) / (depth.max(2) as f64 - 1.0);
+    ratio(frame.rgb.width, frame.depth.width).max(ratio(frame.rgb.height, frame.depth.height))
 }
 
 /// Median of `v` (reordered in place; the upper one of an even count).
