@@ -311,7 +311,7 @@ fn pipeline(cfg: &PipelineConfig, manifest: &Manifest, recs: &[String]) -> anyho
                             "diag": "pipeline", "rec": rec, "seq": pose.seq, "mode": pose.mode,
                             "status": pose.refine_status, "e_q_deg": eq, "e_t_m": (t - truth.translation).norm(),
                             "network_e_q_deg": network_e_q.get(acc_index).copied().unwrap_or(f64::NAN),
-                            "iterations": pose.refine_iterations,
+                            "iterations": pose.refine_iterations, "coarse": out.coarse,
                             "depth": term_json(&out.depth), "edges": term_json(&out.edges),
                         })
                     );

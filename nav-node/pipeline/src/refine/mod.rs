@@ -7,6 +7,15 @@
 //! start-up from the model and the frame geometry, so a frame allocates nothing here; plain
 //! sequential f64 arithmetic, so the result is the same bit for bit on any thread count.
 //!
+//! A start far off (the outer contour, located in the depth map after the depth's first
+//! iterations, more than `contour_gate_px` away) first goes through a coarse stage: a few
+//! iterations with the image term on that contour alone, found in the depth map's valid pixels
+//! and searched further than the grey levels are. The background gives a range sensor no depth,
+//! so that contour has none of the clutter (the Earth, the target's own creases) a wide search
+//! in the grey levels meets, which is what limited the basin; a depth pixel is two RGB pixels,
+//! so the grey levels then take over for the precision. A start within the gate goes to the
+//! grey levels at once, exactly as without the stage.
+//!
 //! A fit gate decides whether the refined pose is published: enough inliers per term, residuals
 //! that fit their noise, a correction of plausible size, convergence. Otherwise the network's
 //! pose is published with the network's covariance and the reason (`NAV_REFINE_*`).
@@ -231,19 +240,7 @@ impl Refiner {
             // whose contour is off by more than the grey-level search can follow goes through
             // the coarse stage (the contour alone, searched further: a wide basin) first
             if image_iteration == 0 && cfg.contour_iterations > 0 && cfg.depth_term {
-                let mut probe = Normal::zero();
-                let stats = image_term(
-                    frame,
-                    &self.rgb_raster,
-                    &self.model.edges,
-                    &self.ends_cam,
-                    &self.front,
-                    t,
-                    &search(0.0, Some(contour)),
-                    &robust,
-                    finder,
-                    &mut probe,
-                );
+                let (probe, stats) = self.contour_probe(frame, t, finder);
                 let rms_px = stats.rms() * terms::depth_pixel_px(frame);
                 self.coarse = 2 * stats.inliers < stats.samples || rms_px > cfg.contour_gate_px;
                 if self.coarse {
@@ -296,6 +293,44 @@ impl Refiner {
             normal.add(&j, res, self.prior_info[i]);
         }
         (normal, depth, edges)
+    }
+
+    /// The outer contour's term in the depth map at the placement and RGB raster of the last
+    /// [`Self::place`] and render (the start of the image iterations): its normal equations
+    /// apart, and its figures.
+    fn contour_probe(
+        &self,
+        frame: &FrameView<'_>,
+        t: &Vector3<f64>,
+        finder: &mut dyn EdgeFinder,
+    ) -> (Normal, TermStats) {
+        let cfg = &self.cfg;
+        let mut probe = Normal::zero();
+        let stats = image_term(
+            frame,
+            &self.rgb_raster,
+            &self.model.edges,
+            &self.ends_cam,
+            &self.front,
+            t,
+            &EdgeSearch {
+                range_px: 0.0,
+                step_px: cfg.edge_step_px,
+                min_contrast: cfg.edge_min_contrast_dn,
+                sigma_px: cfg.edge_sigma_px,
+                max_samples: MAX_EDGE_SAMPLES,
+                contour: Some(ContourSearch {
+                    range_px: cfg.contour_search_px,
+                }),
+            },
+            &Robust {
+                huber: cfg.huber_sigmas,
+                outlier: cfg.outlier_sigmas,
+            },
+            finder,
+            &mut probe,
+        );
+        (probe, stats)
     }
 
     /// Refines the network's estimate (r0, t0) on `frame`.

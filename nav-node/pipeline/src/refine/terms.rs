@@ -15,6 +15,10 @@
 //!   texture behind the target, the finish patterns on its faces) that a distance transform
 //!   would attract. Visible model edges are the silhouette (a front face beside a back face or
 //!   a border) and creases between two front faces; visibility is checked in the z-buffer.
+//! - Outer contour in the depth map (the coarse stage of a far start, [`ContourSearch`]): the
+//!   same samples and Jacobian, for the model edges with the background on one side only; the
+//!   image edge is where the depth map's last valid pixel along the normal gives way to the
+//!   background, σ one depth pixel.
 
 use nalgebra::{Matrix6, Vector3, Vector6};
 use nav_msgs::ImagePlane;
@@ -250,8 +254,8 @@ pub struct EdgeSearch {
     pub sigma_px: f64,
     /// Most samples per iteration.
     pub max_samples: usize,
-    /// Where set, the target's outer contour is located in the depth map (see
-    /// [`contour_search`]) instead of the grey levels.
+    /// Where set, the target's outer contour alone is located, in the depth map's valid
+    /// pixels, instead of every edge in the grey levels.
     pub contour: Option<ContourSearch>,
 }
 
