@@ -276,7 +276,7 @@ impl Default for RefineConfig {
             depth_term: true,
             image_term: true,
             second_start: true,
-            max_iterations: 10,
+            max_iterations: 13,
             depth_sigma_per_m2: 0.005,
             edge_sigma_px: 1.0,
             edge_search_px: 5.0,
