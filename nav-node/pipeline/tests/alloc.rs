@@ -6,8 +6,12 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use nav_pipeline::Pipeline;
+use nalgebra::Vector3;
 use nav_pipeline::inference::Stage;
+use nav_pipeline::refine::model::TargetModel;
+use nav_pipeline::refine::terms::FrameView;
+use nav_pipeline::refine::{Grids, Refiner};
+use nav_pipeline::{Pipeline, so3};
 use nav_recording::camera::{CameraModel, DEFAULT_HFOV_DEG};
 use nav_recording::source::SyntheticSource;
 
@@ -132,9 +136,13 @@ fn per_frame_allocations_are_constant_and_all_tracts() {
     let rendered = common::collect(&mut sim_feeder::run::RenderSource::new(&run));
     p.reset();
     let mut refined = 0;
+    let mut last_refined = None;
     for (i, (h, b)) in rendered.iter().enumerate() {
         let (n, r) = allocs(|| p.process(h, b).unwrap());
-        refined += usize::from(r.pose.flags & nav_msgs::NAV_POSE_FLAG_REFINED != 0);
+        if r.pose.flags & nav_msgs::NAV_POSE_FLAG_REFINED != 0 {
+            refined += 1;
+            last_refined = Some((i, r.pose));
+        }
         if i >= 2 {
             let tract_only = tract(1 + r.pose.recompute_count);
             assert_eq!(n, tract_only, "frame {i}: the refinement allocates");
@@ -144,6 +152,29 @@ fn per_frame_allocations_are_constant_and_all_tracts() {
         refined >= 6,
         "only {refined} of 12 frames refined: the test must exercise it"
     );
+
+    // a start far off, which goes through the coarse stage (the outer contour from the depth
+    // map) before the grey levels: that path allocates nothing either
+    let (i, pose) = last_refined.unwrap();
+    let (h, b) = &rendered[i];
+    let (rot, t) = (so3::rotation_from_row_major(&pose.r), Vector3::from(pose.t));
+    let target = manifest.target.as_ref().unwrap();
+    let model =
+        TargetModel::load(&manifest.resolve(&target.file), cfg.refine.crease_angle_deg).unwrap();
+    let grids = Grids {
+        rgb: (h.rgb.width as usize, h.rgb.height as usize),
+        depth: (h.depth.width as usize, h.depth.height as usize),
+    };
+    let mut refiner = Refiner::new(cfg.refine, model, grids);
+    let far = so3::exp(&(Vector3::new(0.6, -0.5, 0.62).normalize() * 10f64.to_radians())) * rot;
+    let t_far = t + Vector3::new(0.03, -0.02, 0.05);
+    refiner.refine(&FrameView::new(h, b), far, t_far);
+    let (n, out) = allocs(|| refiner.refine(&FrameView::new(h, b), far, t_far));
+    assert!(
+        out.coarse,
+        "the test must exercise the coarse stage: {out:?}"
+    );
+    assert_eq!(n, 0, "the coarse stage allocates");
 }
 
 fn rss_kib() -> u64 {
