@@ -225,17 +225,6 @@ impl Refiner {
         if let (true, Some(image_iteration)) = (cfg.image_term, image_iteration) {
             self.rgb_raster
                 .render(frame.k, &self.faces_cam, Some(&self.drawn[..]));
-            let search = |range_px, contour| EdgeSearch {
-                range_px,
-                step_px: cfg.edge_step_px,
-                min_contrast: cfg.edge_min_contrast_dn,
-                sigma_px: cfg.edge_sigma_px,
-                max_samples: MAX_EDGE_SAMPLES,
-                contour,
-            };
-            let contour = ContourSearch {
-                range_px: cfg.contour_search_px,
-            };
             // the first image iteration looks at the outer contour in the depth map: a start
             // whose contour is off by more than the grey-level search can follow goes through
             // the coarse stage (the contour alone, searched further: a wide basin) first
@@ -244,8 +233,7 @@ impl Refiner {
                 let rms_px = stats.rms() * terms::depth_pixel_px(frame);
                 self.coarse = 2 * stats.inliers < stats.samples || rms_px > cfg.contour_gate_px;
                 if self.coarse {
-                    normal.h += probe.h;
-                    normal.g += probe.g;
+                    normal.merge(&probe);
                     edges = stats;
                 }
             }
@@ -262,24 +250,15 @@ impl Refiner {
                     &self.ends_cam,
                     &self.front,
                     t,
-                    &search(range, None),
+                    &self.edge_search(range, None),
                     &robust,
                     finder,
                     &mut normal,
                 );
             } else if image_iteration > 0 {
-                edges = image_term(
-                    frame,
-                    &self.rgb_raster,
-                    &self.model.edges,
-                    &self.ends_cam,
-                    &self.front,
-                    t,
-                    &search(0.0, Some(contour)),
-                    &robust,
-                    finder,
-                    &mut normal,
-                );
+                let (probe, stats) = self.contour_probe(frame, t, finder);
+                normal.merge(&probe);
+                edges = stats;
             }
         }
         // the network's estimate: residual (log(R R_nᵀ), t − t_n), identity Jacobian
@@ -295,6 +274,18 @@ impl Refiner {
         (normal, depth, edges)
     }
 
+    /// The image term's settings: the grey levels searched ±`range_px`, or the outer contour.
+    fn edge_search(&self, range_px: f64, contour: Option<ContourSearch>) -> EdgeSearch {
+        EdgeSearch {
+            range_px,
+            step_px: self.cfg.edge_step_px,
+            min_contrast: self.cfg.edge_min_contrast_dn,
+            sigma_px: self.cfg.edge_sigma_px,
+            max_samples: MAX_EDGE_SAMPLES,
+            contour,
+        }
+    }
+
     /// The outer contour's term in the depth map at the placement and RGB raster of the last
     /// [`Self::place`] and render (the start of the image iterations): its normal equations
     /// apart, and its figures.
@@ -306,6 +297,9 @@ impl Refiner {
     ) -> (Normal, TermStats) {
         let cfg = &self.cfg;
         let mut probe = Normal::zero();
+        let contour = ContourSearch {
+            range_px: cfg.contour_search_px,
+        };
         let stats = image_term(
             frame,
             &self.rgb_raster,
@@ -313,16 +307,7 @@ impl Refiner {
             &self.ends_cam,
             &self.front,
             t,
-            &EdgeSearch {
-                range_px: 0.0,
-                step_px: cfg.edge_step_px,
-                min_contrast: cfg.edge_min_contrast_dn,
-                sigma_px: cfg.edge_sigma_px,
-                max_samples: MAX_EDGE_SAMPLES,
-                contour: Some(ContourSearch {
-                    range_px: cfg.contour_search_px,
-                }),
-            },
+            &self.edge_search(0.0, Some(contour)),
             &Robust {
                 huber: cfg.huber_sigmas,
                 outlier: cfg.outlier_sigmas,

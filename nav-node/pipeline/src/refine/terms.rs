@@ -146,6 +146,12 @@ impl Normal {
         }
     }
 
+    /// Adds another term's normal equations.
+    pub fn merge(&mut self, other: &Normal) {
+        self.h += other.h;
+        self.g += other.g;
+    }
+
     /// Adds residual `r` with Jacobian `j` and weight `w` (1/σ² times the robust weight).
     pub fn add(&mut self, j: &Vector6<f64>, r: f64, w: f64) {
         self.h += j * j.transpose() * w;
