@@ -366,6 +366,18 @@ mod tests {
                 .to_string()
                 .contains("`threads.backbones` = 3")
         );
+        let t = default_text().replace("contour_iterations = 3 ", "contour_iterations = 1000 ");
+        assert_eq!(
+            Config::parse(&t, p).unwrap_err().to_string(),
+            "config /etc/nav/x.toml: `refine.contour_iterations` = 1000 must be 0..=20"
+        );
+        let t = default_text().replace("contour_gate_px = 3.0 ", "contour_gate_px = 0.0 ");
+        assert!(
+            Config::parse(&t, p)
+                .unwrap_err()
+                .to_string()
+                .contains("`refine.contour_gate_px` = 0 must be a positive number")
+        );
         let t = default_text().replace("[gate]", "[gate]\ntau_orthh = 1.0");
         let e = Config::parse(&t, p).unwrap_err().to_string();
         assert!(e.contains("x.toml") && e.contains("tau_orthh"), "{e}");

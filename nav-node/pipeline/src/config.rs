@@ -212,6 +212,13 @@ impl RefineConfig {
                 rule: "must be 1..=100",
             });
         }
+        if self.contour_iterations > 20 {
+            return Err(ValueError {
+                key: "refine.contour_iterations",
+                value: self.contour_iterations.to_string(),
+                rule: "must be 0..=20",
+            });
+        }
         if self.enabled && !self.depth_term && !self.image_term {
             return Err(ValueError {
                 key: "refine.enabled",
