@@ -148,8 +148,14 @@ impl Normal {
 
     /// Adds another term's normal equations.
     pub fn merge(&mut self, other: &Normal) {
-        self.h += other.h;
-        self.g += other.g;
+        // element by element: the `+=` of nalgebra's matrices here would change how `add`'s,
+        // on the per-residual path, is compiled (3 % more instructions, callgrind)
+        for (a, b) in self.h.iter_mut().zip(other.h.iter()) {
+            *a += b;
+        }
+        for (a, b) in self.g.iter_mut().zip(other.g.iter()) {
+            *a += b;
+        }
     }
 
     /// Adds residual `r` with Jacobian `j` and weight `w` (1/σ² times the robust weight).
