@@ -192,10 +192,7 @@ impl Refiner {
         let cfg = self.cfg;
         let translation_only = cfg.image_term && iteration < DEPTH_FIRST_ITERATIONS;
         self.place(r, t);
-        let robust = Robust {
-            huber: cfg.huber_sigmas,
-            outlier: cfg.outlier_sigmas,
-        };
+        let robust = self.robust();
         let mut normal = Normal::zero();
         let mut depth = TermStats::default();
         let mut edges = TermStats::default();
@@ -274,6 +271,14 @@ impl Refiner {
         (normal, depth, edges)
     }
 
+    /// The robust weighting of every term.
+    fn robust(&self) -> Robust {
+        Robust {
+            huber: self.cfg.huber_sigmas,
+            outlier: self.cfg.outlier_sigmas,
+        }
+    }
+
     /// The image term's settings: the grey levels searched ±`range_px`, or the outer contour.
     fn edge_search(&self, range_px: f64, contour: Option<ContourSearch>) -> EdgeSearch {
         EdgeSearch {
@@ -295,10 +300,9 @@ impl Refiner {
         t: &Vector3<f64>,
         finder: &mut dyn EdgeFinder,
     ) -> (Normal, TermStats) {
-        let cfg = &self.cfg;
         let mut probe = Normal::zero();
         let contour = ContourSearch {
-            range_px: cfg.contour_search_px,
+            range_px: self.cfg.contour_search_px,
         };
         let stats = image_term(
             frame,
@@ -308,10 +312,7 @@ impl Refiner {
             &self.front,
             t,
             &self.edge_search(0.0, Some(contour)),
-            &Robust {
-                huber: cfg.huber_sigmas,
-                outlier: cfg.outlier_sigmas,
-            },
+            &self.robust(),
             finder,
             &mut probe,
         );

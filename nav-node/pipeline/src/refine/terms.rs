@@ -571,7 +571,7 @@ pub fn image_term(
 }
 
 /// Width of a depth pixel in RGB px (the larger of the two axes').
-pub fn depth_pixel_px(frame: &FrameView<'_>) -> f64 {
+pub(crate) fn depth_pixel_px(frame: &FrameView<'_>) -> f64 {
     let ratio = |rgb: u32, depth: u32| (rgb.max(2) as f64 - 1.0) / (depth.max(2) as f64 - 1.0);
     ratio(frame.rgb.width, frame.depth.width).max(ratio(frame.rgb.height, frame.depth.height))
 }
