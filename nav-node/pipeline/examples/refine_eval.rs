@@ -14,7 +14,8 @@
 //! `NAV_DIAG=1` adds one JSON line a frame, for studies of the fit gate: to `floor`, of the
 //! combined refinement (verdict, error, iterations, each term's samples, inliers and RMS); to
 //! `pipeline`, of every frame the refinement ran on (the same, with the network's own error).
-//! `NAV_BOTH_ONLY=1`: `floor` with both terms only (a quicker study of the basin).
+//! `NAV_BOTH_ONLY=1`: `floor` with both terms only (a quicker study of the basin);
+//! `NAV_PRIOR_DEG`: `floor` with the prior this wide per axis (default: the perturbation's).
 
 use std::path::Path;
 
@@ -218,7 +219,12 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
         let mut rc = cfg.refine;
         (rc.enabled, rc.depth_term, rc.image_term) = (true, depth, image);
         // the perturbation is the prior here: its size is what the prior should say
-        rc.prior_sigma_rot_deg = [deg / 3f64.sqrt(); 3];
+        // (NAV_PRIOR_DEG: another width, per axis, for a study of how much the prior holds)
+        let prior_deg = std::env::var("NAV_PRIOR_DEG")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(deg / 3f64.sqrt());
+        rc.prior_sigma_rot_deg = [prior_deg; 3];
         rc.prior_sigma_t_m = [m / 3f64.sqrt(); 3];
         let mut refiner = Refiner::new(rc, model.clone(), grids);
         let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
@@ -252,6 +258,9 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
                         "diag": name, "status": out.status, "e_q_deg": eq, "e_t_m": (out.t - truth.translation).norm(),
                         "iterations": out.iterations, "last_step_chi2": out.last_step_chi2, "coarse": out.coarse,
                         "depth": term_json(&out.depth), "edges": term_json(&out.edges),
+                        // rotation errors about the camera axes, rad: at the start and at the end
+                        "start_rot": so3::log(&(truth.rotation * r0.inverse())).as_slice(),
+                        "end_rot": so3::log(&(truth.rotation * out.r.inverse())).as_slice(),
                     })
                 );
             }
@@ -311,7 +320,7 @@ fn pipeline(cfg: &PipelineConfig, manifest: &Manifest, recs: &[String]) -> anyho
                             "diag": "pipeline", "rec": rec, "seq": pose.seq, "mode": pose.mode,
                             "status": pose.refine_status, "e_q_deg": eq, "e_t_m": (t - truth.translation).norm(),
                             "network_e_q_deg": network_e_q.get(acc_index).copied().unwrap_or(f64::NAN),
-                            "iterations": pose.refine_iterations, "coarse": out.coarse,
+                            "iterations": pose.refine_iterations, "coarse": out.coarse, "refine_us": pose.latency_us[NAV_STAGE_REFINE],
                             "depth": term_json(&out.depth), "edges": term_json(&out.edges),
                         })
                     );

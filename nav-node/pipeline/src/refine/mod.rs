@@ -16,6 +16,11 @@
 //! so the grey levels then take over for the precision. A start within the gate goes to the
 //! grey levels at once, exactly as without the stage.
 //!
+//! Converged means a step small against the estimate's uncertainty, or two steps that cancel:
+//! an association that changes sides with each iterate (a face's visibility, which of two image
+//! edges a search finds) makes the iterates alternate between two poses, and their midpoint is
+//! taken (without it such a fit ran to the iteration limit and failed as not converged).
+//!
 //! A fit gate decides whether the refined pose is published: enough inliers per term, residuals
 //! that fit their noise, a correction of plausible size, convergence. Otherwise the network's
 //! pose is published with the network's covariance and the reason (`NAV_REFINE_*`).
@@ -360,6 +365,7 @@ impl Refiner {
         let mut last = (Normal::zero(), TermStats::default(), TermStats::default());
         self.coarse = false;
         let mut it = 0;
+        let mut previous: Option<Vector6<f64>> = None;
         // the coarse stage's iterations come on top of the limit
         while it < self.cfg.max_iterations + self.coarse_iterations() {
             last = self.linearise(frame, &r, &t, (&r0, &t0), it, finder);
@@ -392,6 +398,22 @@ impl Refiner {
                 converged = true;
                 break;
             }
+            // a limit cycle: an edge or a depth pixel that changes sides with each iterate
+            // (visibility, which image edge a search finds) makes the iterates alternate
+            // between two poses, each step undoing the last. Where the two steps together are
+            // small against the uncertainty, the iterate has settled: the midpoint of the two
+            // poses is the answer, and the fit is converged
+            let applied = Vector6::new(w.x, w.y, w.z, v.x, v.y, v.z);
+            if let Some(p) = previous.filter(|_| all_terms) {
+                let two: Vector6<f64> = applied + p;
+                if (two.transpose() * last.0.h * two)[(0, 0)] < CONVERGED_CHI2 {
+                    r = so3::exp(&(-0.5 * w)) * r;
+                    t -= 0.5 * v;
+                    converged = true;
+                    break;
+                }
+            }
+            previous = all_terms.then_some(applied);
             it += 1;
         }
         let (normal, depth, edges) = last;
@@ -809,6 +831,71 @@ mod tests {
         // at the truth the exact edges lie on the model's: residuals vanish
         assert!(out.edges.inliers <= out.edges.samples, "{:?}", out.edges);
         assert!(out.edges.rms() < 1e-3, "{:?}", out.edges);
+    }
+
+    /// The exact edges moved by ±`shift_px` along the normal, the sign changing with each pass
+    /// over the model's edges (each linearisation): an association that changes sides with
+    /// every iterate, as a visibility flip or a second image edge at the search's reach does.
+    struct AlternatingEdges {
+        exact: ExactEdges,
+        shift_px: f64,
+        last_edge: usize,
+        passes: u32,
+    }
+
+    impl EdgeFinder for AlternatingEdges {
+        fn find(
+            &mut self,
+            frame: &FrameView<'_>,
+            edge: usize,
+            u: (f64, f64),
+            n: (f64, f64),
+            s: &terms::EdgeSearch,
+        ) -> Option<f64> {
+            if edge < self.last_edge {
+                self.passes += 1;
+            }
+            self.last_edge = edge;
+            let sign = if self.passes % 2 == 0 { 1.0 } else { -1.0 };
+            self.exact
+                .find(frame, edge, u, n, s)
+                .map(|off| off + sign * self.shift_px)
+        }
+    }
+
+    #[test]
+    fn iterates_that_alternate_between_two_poses_settle_at_their_midpoint() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (h, b) = frame(&model, &r, &t, true, false);
+        let c = RefineConfig {
+            max_iterations: 13,
+            ..cfg(false, true)
+        };
+        let mut finder = AlternatingEdges {
+            exact: ExactEdges {
+                edges: model.edges.clone(),
+                r,
+                t,
+            },
+            shift_px: 0.7,
+            last_edge: 0,
+            passes: 0,
+        };
+        let mut refiner = Refiner::new(c, model, GRIDS);
+        let (r0, t0) = perturbed(&r, &t, 1.0, 0.005);
+        let out = refiner.refine_with(&view(&h, &b), r0, t0, &mut finder);
+        // each step moves the edges by 1.4 px against σ 1 px on a few hundred points: never
+        // small by itself, so without the midpoint this ran out of iterations, not converged
+        assert!(finder.passes >= 3, "{} passes", finder.passes);
+        assert_eq!(out.status, NAV_REFINE_OK, "{out:?}");
+        assert!(out.iterations < 13, "{out:?}");
+        // the midpoint is the truth, but for the prior's pull and the two poses' asymmetry
+        let (eq, et) = (
+            so3::angle_between(&out.r, &r).to_degrees(),
+            (out.t - t).norm(),
+        );
+        assert!(eq < 0.1 && et < 0.002, "rotation {eq}°, translation {et} m");
     }
 
     #[test]
