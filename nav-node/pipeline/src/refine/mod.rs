@@ -856,7 +856,11 @@ mod tests {
                 self.passes += 1;
             }
             self.last_edge = edge;
-            let sign = if self.passes % 2 == 0 { 1.0 } else { -1.0 };
+            let sign = if self.passes.is_multiple_of(2) {
+                1.0
+            } else {
+                -1.0
+            };
             self.exact
                 .find(frame, edge, u, n, s)
                 .map(|off| off + sign * self.shift_px)
