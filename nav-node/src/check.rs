@@ -118,7 +118,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
                 ""
             },
             if r.second_start {
-                ", retried from the last refined pose when that fails while tracking"
+                ", retried from the last refined pose when that fails while tracking (with the iterations the first start left)"
             } else {
                 ""
             },

@@ -433,14 +433,18 @@ impl Pipeline {
             let mut iterations = out.iterations;
             // a second start when tracking: the last refined pose carried to this frame, kept
             // only when it passes the fit gate and stays within the gate's correction limits
-            // of the network's estimate
+            // of the network's estimate. It gets what the first left of one refinement's
+            // iterations, so that a frame never costs more than one start may (the stage's
+            // worst case); with fewer left than it could converge in, it is not tried
+            let left = refiner.frame_iterations().saturating_sub(iterations);
             if out.status != NAV_REFINE_OK
                 && refiner.config().second_start
+                && left >= refiner.min_iterations()
                 && self.last_refined
                 && self.tracker.mode() == Mode::Tracking
                 && let Some((rp, tp)) = self.tracker.predict(t_ns)
             {
-                let second = refiner.refine(frame, rp, tp);
+                let second = refiner.refine_limited(frame, rp, tp, left);
                 iterations += second.iterations;
                 let c = refiner.config();
                 if second.status == NAV_REFINE_OK

@@ -298,6 +298,14 @@ fn refinement_beats_the_network_on_every_scenario_and_flags_what_it_refined() {
         for p in &b {
             let refined = p.flags & NAV_POSE_FLAG_REFINED != 0;
             assert_eq!(refined, p.refine_status == NAV_REFINE_OK);
+            // both starts together never run more iterations than one may: the stage's worst case
+            assert!(
+                p.refine_iterations <= on.refine.max_iterations + on.refine.contour_iterations,
+                "{}: {} iterations in seq {}",
+                kind.name(),
+                p.refine_iterations,
+                p.seq
+            );
             // a refined pose's covariance is its own, smaller than the network's in depth
             if refined {
                 assert!(

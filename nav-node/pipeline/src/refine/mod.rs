@@ -334,6 +334,31 @@ impl Refiner {
         self.refine_with(frame, r0, t0, &mut GreySearch)
     }
 
+    /// The most iterations one refinement runs: `max_iterations`, and the coarse stage's on top.
+    /// The pipeline holds a whole frame to it (both starts together), which bounds the stage's
+    /// worst case.
+    pub fn frame_iterations(&self) -> u32 {
+        self.cfg.max_iterations + self.cfg.contour_iterations
+    }
+
+    /// The fewest iterations in which a refinement can converge (the depth's first iterations
+    /// come before convergence is looked at).
+    pub fn min_iterations(&self) -> u32 {
+        1 + DEPTH_FIRST_ITERATIONS * u32::from(self.cfg.depth_term && self.cfg.image_term)
+    }
+
+    /// [`Self::refine`] with at most `limit` iterations in all, the coarse stage's included (a
+    /// second start gets what the first left of [`Self::frame_iterations`]).
+    pub fn refine_limited(
+        &mut self,
+        frame: &FrameView<'_>,
+        r0: Rotation3<f64>,
+        t0: Vector3<f64>,
+        limit: u32,
+    ) -> Refined {
+        self.run(frame, r0, t0, &mut GreySearch, limit)
+    }
+
     /// [`Self::refine`] with another way of locating the image's edges (a test's exact edges).
     pub fn refine_with(
         &mut self,
@@ -341,6 +366,17 @@ impl Refiner {
         r0: Rotation3<f64>,
         t0: Vector3<f64>,
         finder: &mut dyn EdgeFinder,
+    ) -> Refined {
+        self.run(frame, r0, t0, finder, u32::MAX)
+    }
+
+    fn run(
+        &mut self,
+        frame: &FrameView<'_>,
+        r0: Rotation3<f64>,
+        t0: Vector3<f64>,
+        finder: &mut dyn EdgeFinder,
+        limit: u32,
     ) -> Refined {
         let mut out = Refined {
             status: NAV_REFINE_DEGENERATE,
@@ -367,7 +403,7 @@ impl Refiner {
         let mut it = 0;
         let mut previous: Option<Vector6<f64>> = None;
         // the coarse stage's iterations come on top of the limit
-        while it < self.cfg.max_iterations + self.coarse_iterations() {
+        while it < (self.cfg.max_iterations + self.coarse_iterations()).min(limit) {
             last = self.linearise(frame, &r, &t, (&r0, &t0), it, finder);
             out.iterations = it + 1;
             let Some(chol) = last.0.h.cholesky() else {
@@ -959,6 +995,13 @@ mod tests {
         )
         .refine(&view(&h, &b), r1, t1);
         assert_eq!(near, without);
+        // a limit counts the coarse stage's iterations too (a second start's budget)
+        assert_eq!(refiner.frame_iterations(), 13);
+        assert!(out.iterations > 5, "{out:?}");
+        let limited = refiner.refine_limited(&view(&h, &b), r0, t0, 5);
+        assert!(limited.coarse, "{limited:?}");
+        assert_eq!(limited.iterations, 5, "{limited:?}");
+        assert_eq!(limited.status, NAV_REFINE_NOT_CONVERGED, "{limited:?}");
     }
 
     #[test]
