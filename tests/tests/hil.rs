@@ -28,9 +28,10 @@ fn metrics(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
 
-/// With refinement the committed flight model reaches 2.04° and e_t 0.0053 on this short held-out
-/// run (seed 41, 40 frames, the far start of the approach: 32.5 % of the poses refined; the run
-/// is deterministic); the network alone 2.55° / 0.0100. The bounds leave room for float
+/// With refinement the committed flight model reaches 1.81° and e_t 0.0041 on this short held-out
+/// run (seed 41, 40 frames, the far start of the approach: 45 % of the poses refined; the run
+/// is deterministic; 2.04° / 0.0053 and 32.5 % before the refinement's limit cycles converged);
+/// the network alone 2.55° / 0.0100. The bounds leave room for float
 /// differences between CPUs, not for a regression of the chain: losing the refinement fails the
 /// e_t bound, an untrained model scores above 15°.
 const E_Q_MEAN_DEG_MAX: f64 = 2.6;
