@@ -62,6 +62,6 @@ if [ ! -f "$rec" ]; then
   target/release/sim-feeder render --scenario approach --seed 1 --out "$rec.partial" >/dev/null
   mv "$rec.partial" "$rec"
 fi
-line "refine (recording)" nav_pipeline::refine::Refiner::refine_with "--recording $rec"
+line "refine (recording)" nav_pipeline::refine::Refiner::run "--recording $rec"
 line "total (recording)" nav_pipeline::pipeline::Pipeline::process "--recording $rec"
 echo "instructions: $out/instructions.txt (callgrind, --threads 1, $config; refine and the second total on $rec)"

@@ -370,6 +370,9 @@ impl Refiner {
         self.run(frame, r0, t0, finder, u32::MAX)
     }
 
+    /// The refinement proper, for every entry point (never inlined: `deploy/instructions.sh`
+    /// counts the stage's instructions inside it).
+    #[inline(never)]
     fn run(
         &mut self,
         frame: &FrameView<'_>,
