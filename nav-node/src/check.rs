@@ -123,15 +123,27 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
                 ""
             },
             r.max_iterations,
-            if r.contour_iterations > 0 && r.depth_term && r.image_term {
-                format!(
-                    ", and {} more for a start whose outer contour in the depth map is off by more than {} px \
-                     (that contour alone, searched ±{} px)",
-                    r.contour_iterations, r.contour_gate_px, r.contour_search_px
-                )
-            } else {
-                String::new()
-            },
+            format!(
+                "{}{}",
+                if r.contour_iterations > 0 && r.depth_term && r.image_term {
+                    format!(
+                        ", and {} more for a start whose outer contour in the depth map is off by more than {} px \
+                         (that contour alone, searched ±{} px)",
+                        r.contour_iterations, r.contour_gate_px, r.contour_search_px
+                    )
+                } else {
+                    String::new()
+                },
+                if r.tilt_hypotheses_deg > 0.0 {
+                    format!(
+                        "; at acquisition (not tracking) tried again from its result tilted ±{}° about camera x and y, \
+                         the best fit kept (up to 5× those iterations)",
+                        r.tilt_hypotheses_deg
+                    )
+                } else {
+                    String::new()
+                }
+            ),
             r.depth_sigma_per_m2,
             r.edge_sigma_px,
             r.edge_search_px,

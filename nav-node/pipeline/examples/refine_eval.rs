@@ -6,7 +6,8 @@
 //! ```
 //! `floor`: each frame's truth perturbed by a seeded random rotation and translation
 //! (`NAV_PERTURB_DEG`, default 5; `NAV_PERTURB_M`, default 0.03), refined with the depth term
-//! alone, the image term alone and both: what the refinement can reach, and its basin.
+//! alone, the image term alone and both, each as an acquisition (`Refiner::acquire`: the tilt
+//! hypotheses when `tilt_hypotheses_deg` is set): what the refinement can reach, and its basin.
 //! `pipeline`: the whole pipeline with refinement off and on (the config's `[refine]`, forced on
 //! for the second run): errors of the published poses, the refined fraction, the covariance's
 //! calibration (mean NEES over 6 degrees of freedom, and the fraction inside the 95 % ellipsoid)
@@ -240,7 +241,7 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
                 start.e_t.push(et);
             }
             let t = std::time::Instant::now();
-            let out = refiner.refine(&view(h, b), r0, t0);
+            let out = refiner.acquire(&view(h, b), r0, t0);
             acc.refine_us.push(t.elapsed().as_secs_f64() * 1e6);
             acc.n += 1;
             // the floor is what the refinement reaches: every frame's result, gated or not

@@ -170,6 +170,11 @@ pub struct RefineConfig {
     /// the outer contour is off by more than this (RMS, RGB px) or fewer than half its points
     /// are found near it; otherwise the grey levels start at once.
     pub contour_gate_px: f64,
+    /// At acquisition (no refined pose to track from), the refinement is tried again from its
+    /// result tilted by this angle about camera x and y, both ways (four more starts), and the
+    /// start that fits best is kept, deg (0: none). Out-of-plane tilt is what a small target's
+    /// silhouette and a noisy depth map show least.
+    pub tilt_hypotheses_deg: f64,
     /// Smallest grey-level step across an image edge, DN.
     pub edge_min_contrast_dn: f64,
     /// Faces meeting at more than this angle make an edge seen in the image, deg.
@@ -217,6 +222,15 @@ impl RefineConfig {
                 key: "refine.contour_iterations",
                 value: self.contour_iterations.to_string(),
                 rule: "must be 0..=20",
+            });
+        }
+        if !(self.tilt_hypotheses_deg.is_finite()
+            && (0.0..=30.0).contains(&self.tilt_hypotheses_deg))
+        {
+            return Err(ValueError {
+                key: "refine.tilt_hypotheses_deg",
+                value: self.tilt_hypotheses_deg.to_string(),
+                rule: "must be 0..=30 (0: none)",
             });
         }
         if self.enabled && !self.depth_term && !self.image_term {
@@ -291,6 +305,7 @@ impl Default for RefineConfig {
             contour_iterations: 3,
             contour_search_px: 16.0,
             contour_gate_px: 3.0,
+            tilt_hypotheses_deg: 11.0,
             edge_min_contrast_dn: 6.0,
             crease_angle_deg: 25.0,
             huber_sigmas: 1.5,

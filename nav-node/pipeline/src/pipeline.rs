@@ -429,7 +429,15 @@ impl Pipeline {
         pose.covariance = self.network_covariance;
         let (mut r, mut t, mut refined) = (a.r, a.t, false);
         if let Some(refiner) = &mut self.refiner {
-            let mut out = refiner.refine(frame, a.r, a.t);
+            // acquisition (not tracking, no refined pose to start from): the wider basin of the
+            // tilt hypotheses, at several times a refinement's cost; while tracking, a frame
+            // that was not refined is followed by a plain refinement, which keeps the stage's
+            // cost bounded by one refinement's on every tracked frame
+            let mut out = if self.last_refined || self.tracker.mode() == Mode::Tracking {
+                refiner.refine(frame, a.r, a.t)
+            } else {
+                refiner.acquire(frame, a.r, a.t)
+            };
             let mut iterations = out.iterations;
             // a second start when tracking: the last refined pose carried to this frame, kept
             // only when it passes the fit gate and stays within the gate's correction limits

@@ -295,13 +295,22 @@ fn refinement_beats_the_network_on_every_scenario_and_flags_what_it_refined() {
             .filter(|p| p.flags & NAV_POSE_FLAG_REFINED != 0)
             .count();
         assert!(n_refined >= 5, "{}: {n_refined} of 10 refined", kind.name());
-        for p in &b {
+        let one = on.refine.max_iterations + on.refine.contour_iterations;
+        let mut acquisitions = 0;
+        for (i, p) in b.iter().enumerate() {
             let refined = p.flags & NAV_POSE_FLAG_REFINED != 0;
             assert_eq!(refined, p.refine_status == NAV_REFINE_OK);
-            // both starts together never run more iterations than one may: the stage's worst case
+            // a tracked frame (the last pose refined, or tracking) never runs more iterations
+            // than one start may, both starts together: the stage's worst case while tracking;
+            // an acquisition runs its tilt hypotheses too, at most one start's each
+            let tracked = i > 0
+                && (b[i - 1].flags & NAV_POSE_FLAG_REFINED != 0
+                    || b[i - 1].mode == NAV_MODE_TRACKING);
+            let bound = if tracked { one } else { 5 * one };
+            acquisitions += usize::from(!tracked && p.refine_iterations > one);
             assert!(
-                p.refine_iterations <= on.refine.max_iterations + on.refine.contour_iterations,
-                "{}: {} iterations in seq {}",
+                p.refine_iterations <= bound,
+                "{}: {} iterations in seq {} (tracked {tracked})",
                 kind.name(),
                 p.refine_iterations,
                 p.seq
@@ -316,6 +325,12 @@ fn refinement_beats_the_network_on_every_scenario_and_flags_what_it_refined() {
             }
             assert!(p.covariance[0][0] > 0.0 && p.covariance[0][0].is_finite());
         }
+        // the first frame acquires: its hypotheses ran (more than one start's iterations)
+        assert!(
+            acquisitions >= 1,
+            "{}: no acquisition ran its hypotheses",
+            kind.name()
+        );
         // the network's poses carry the network's covariance, never a refinement's
         assert!(a.iter().all(|p| p.refine_status == NAV_REFINE_NOT_TRIED && p.covariance == a[0].covariance));
     }

@@ -16,6 +16,14 @@
 //! so the grey levels then take over for the precision. A start within the gate goes to the
 //! grey levels at once, exactly as without the stage.
 //!
+//! A refinement at acquisition (no refined pose to track from, [`Refiner::acquire`]) is tried
+//! again from its own result tilted about the camera's x and y axes (`tilt_hypotheses_deg`, both
+//! ways), and the start that fits best is kept. A tilt out of the image plane is what the
+//! silhouette of a small target shows least and a noisy depth map of a few hundred pixels does
+//! not fix alone: from 10° off, the fits that ended in a wrong minimum had kept a tilt of 4–10°
+//! about x or y, with fewer edge points found and a larger depth residual than right fits
+//! ([`fit_cost`] compares them).
+//!
 //! Converged means a step small against the estimate's uncertainty, or two steps that cancel:
 //! an association that changes sides with each iterate (a face's visibility, which of two image
 //! edges a search finds) makes the iterates alternate between two poses, and their midpoint is
@@ -55,6 +63,11 @@ const DEPTH_FIRST_ITERATIONS: u32 = 2;
 /// (a fifth of a standard deviation in the information metric). Steps along a weakly observed
 /// direction then stop early, as they should: they are within the covariance published.
 const CONVERGED_CHI2: f64 = 1.0;
+/// The depth term's weight against the image term's in [`fit_cost`] (seed 201, 10° starts:
+/// 1, 2 and 4 converged within 1 % of each other).
+const DEPTH_COST_WEIGHT: f64 = 2.0;
+/// Starts of an acquisition besides the first: its result tilted both ways about camera x, y.
+const TILT_HYPOTHESES: usize = 4;
 
 /// What the refinement made of one estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -94,6 +107,22 @@ pub fn network_covariance(c: &RefineConfig) -> [[f64; 6]; 6] {
         cov[i][i] = s * s;
     }
     cov
+}
+
+/// How well a finished refinement fits its frame, to choose between starts (lower is better;
+/// infinite unless it passed the fit gate): per term, the mean over its samples of the squared
+/// normalised residual truncated at the outlier threshold, so that an edge point or a depth
+/// pixel a wrong pose does not find costs as much as an outlier; the depth's mean weighted by
+/// [`DEPTH_COST_WEIGHT`]. A mean, not a sum, because starts see different parts of the model.
+pub fn fit_cost(out: &Refined, outlier_sigmas: f64) -> f64 {
+    if out.status != NAV_REFINE_OK {
+        return f64::INFINITY;
+    }
+    let truncated = |s: &TermStats| {
+        let missed = f64::from(s.samples.saturating_sub(s.inliers));
+        (s.sum_sq + missed * outlier_sigmas * outlier_sigmas) / f64::from(s.samples.max(1))
+    };
+    truncated(&out.edges) + DEPTH_COST_WEIGHT * truncated(&out.depth)
 }
 
 /// The refinement, built once at start-up.
@@ -347,6 +376,50 @@ impl Refiner {
         1 + DEPTH_FIRST_ITERATIONS * u32::from(self.cfg.depth_term && self.cfg.image_term)
     }
 
+    /// The most iterations an acquisition runs: [`Self::frame_iterations`] for each of its starts.
+    pub fn acquisition_iterations(&self) -> u32 {
+        let starts = if self.cfg.tilt_hypotheses_deg > 0.0 {
+            1 + TILT_HYPOTHESES as u32
+        } else {
+            1
+        };
+        self.frame_iterations() * starts
+    }
+
+    /// [`Self::refine`] for an estimate with no refined pose to track from (the first frame, or
+    /// after a frame that was not refined): when `tilt_hypotheses_deg` is set, the result is
+    /// refined again from itself tilted by that angle about camera x and y, both ways, and of
+    /// the starts that pass the fit gate the one of least [`fit_cost`] is kept (the first on a
+    /// tie). The prior stays the network's estimate for every start. `iterations` counts all the
+    /// starts' (at most [`Self::acquisition_iterations`]).
+    pub fn acquire(
+        &mut self,
+        frame: &FrameView<'_>,
+        r0: Rotation3<f64>,
+        t0: Vector3<f64>,
+    ) -> Refined {
+        let first = self.run(frame, (r0, t0), (r0, t0), &mut GreySearch, u32::MAX);
+        let tilt = self.cfg.tilt_hypotheses_deg.to_radians();
+        if tilt <= 0.0 || first.iterations == 0 {
+            return first;
+        }
+        let outlier = self.cfg.outlier_sigmas;
+        let (mut best, mut best_cost) = (first, fit_cost(&first, outlier));
+        let mut iterations = first.iterations;
+        let axes = [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()];
+        for axis in axes.iter().take(TILT_HYPOTHESES) {
+            let start = (so3::exp(&(axis * tilt)) * first.r, first.t);
+            let out = self.run(frame, (r0, t0), start, &mut GreySearch, u32::MAX);
+            iterations += out.iterations;
+            let cost = fit_cost(&out, outlier);
+            if cost < best_cost {
+                (best, best_cost) = (out, cost);
+            }
+        }
+        best.iterations = iterations;
+        best
+    }
+
     /// [`Self::refine`] with at most `limit` iterations in all, the coarse stage's included (a
     /// second start gets what the first left of [`Self::frame_iterations`]).
     pub fn refine_limited(
@@ -356,7 +429,7 @@ impl Refiner {
         t0: Vector3<f64>,
         limit: u32,
     ) -> Refined {
-        self.run(frame, r0, t0, &mut GreySearch, limit)
+        self.run(frame, (r0, t0), (r0, t0), &mut GreySearch, limit)
     }
 
     /// [`Self::refine`] with another way of locating the image's edges (a test's exact edges).
@@ -367,17 +440,18 @@ impl Refiner {
         t0: Vector3<f64>,
         finder: &mut dyn EdgeFinder,
     ) -> Refined {
-        self.run(frame, r0, t0, finder, u32::MAX)
+        self.run(frame, (r0, t0), (r0, t0), finder, u32::MAX)
     }
 
     /// The refinement proper, for every entry point (never inlined: `deploy/instructions.sh`
-    /// counts the stage's instructions inside it).
+    /// counts the stage's instructions inside it): the prior (r0, t0), the network's estimate,
+    /// and the start.
     #[inline(never)]
     fn run(
         &mut self,
         frame: &FrameView<'_>,
-        r0: Rotation3<f64>,
-        t0: Vector3<f64>,
+        (r0, t0): (Rotation3<f64>, Vector3<f64>),
+        start: (Rotation3<f64>, Vector3<f64>),
         finder: &mut dyn EdgeFinder,
         limit: u32,
     ) -> Refined {
@@ -396,7 +470,7 @@ impl Refiner {
         if ![k.fx, k.fy, k.cx, k.cy].iter().all(|v| v.is_finite()) || k.fx <= 0.0 || k.fy <= 0.0 {
             return out;
         }
-        let (mut r, mut t) = (r0, t0);
+        let (mut r, mut t) = start;
         if self.cfg.depth_term {
             t += self.centroid_shift(frame, &r, &t);
         }
@@ -1005,6 +1079,48 @@ mod tests {
         assert!(limited.coarse, "{limited:?}");
         assert_eq!(limited.iterations, 5, "{limited:?}");
         assert_eq!(limited.status, NAV_REFINE_NOT_CONVERGED, "{limited:?}");
+    }
+
+    #[test]
+    fn an_acquisition_tries_its_tilted_starts_and_keeps_a_converged_one() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (h, b) = frame(&model, &r, &t, true, true);
+        let mut c = cfg(true, true);
+        (c.contour_iterations, c.max_iterations) = (3, 13);
+        (c.prior_sigma_rot_deg, c.prior_sigma_t_m) = ([10.0 / 3f64.sqrt(); 3], [0.05; 3]);
+        let r0 = so3::exp(&(Vector3::x() * 10f64.to_radians())) * r;
+        let mut refiner = Refiner::new(c, model.clone(), GRIDS);
+        let one = refiner.refine(&view(&h, &b), r0, t);
+        let acq = refiner.acquire(&view(&h, &b), r0, t);
+        assert_eq!(acq.status, NAV_REFINE_OK, "{acq:?}");
+        assert!(
+            so3::angle_between(&acq.r, &r).to_degrees() < 0.05,
+            "{acq:?}"
+        );
+        assert!((acq.t - t).norm() < 0.0005, "{acq:?}");
+        // every start ran: more iterations than the first alone, within the stated bound
+        assert!(
+            acq.iterations > one.iterations + 4 * refiner.min_iterations(),
+            "{acq:?}"
+        );
+        assert!(acq.iterations <= refiner.acquisition_iterations());
+        assert_eq!(
+            refiner.acquisition_iterations(),
+            5 * refiner.frame_iterations()
+        );
+        // no hypotheses: an acquisition is the single start, to the bit
+        c.tilt_hypotheses_deg = 0.0;
+        let mut plain = Refiner::new(c, model, GRIDS);
+        assert_eq!(plain.acquire(&view(&h, &b), r0, t), one);
+        assert_eq!(plain.acquisition_iterations(), plain.frame_iterations());
+        // a failed fit never wins a comparison
+        let failed = Refined {
+            status: NAV_REFINE_NOT_CONVERGED,
+            ..one
+        };
+        assert_eq!(fit_cost(&failed, 4.0), f64::INFINITY);
+        assert!(fit_cost(&one, 4.0).is_finite());
     }
 
     #[test]
