@@ -303,7 +303,8 @@ pub struct PoseEstimate {
     pub covariance: [[f64; 6]; 6],
     /// `NAV_REFINE_*` outcome of the refinement for this frame.
     pub refine_status: u32,
-    /// Gauss-Newton iterations the refinement took.
+    /// Gauss-Newton iterations the refinement took, all its starts together (tracking: at most
+    /// `max_iterations + contour_iterations`; an acquisition's tilt hypotheses: up to 5× that).
     pub refine_iterations: u32,
     /// Depth pixels the refinement used (inliers).
     pub depth_inliers: u32,

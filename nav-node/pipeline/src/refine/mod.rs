@@ -80,7 +80,7 @@ pub struct Refined {
     pub t: Vector3<f64>,
     /// Covariance of (δθ, t), row-major: the refinement's when refined, else the prior's.
     pub covariance: [[f64; 6]; 6],
-    /// Iterations done.
+    /// Iterations done (by an acquisition: all its starts together).
     pub iterations: u32,
     /// The depth term's figures at the last iteration (its inliers are the pose's
     /// `depth_inliers`).
