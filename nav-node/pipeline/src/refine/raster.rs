@@ -126,8 +126,18 @@ impl Raster {
             for (u, v) in p {
                 (lx, hx, ly, hy) = (lx.min(u), hx.max(u), ly.min(v), hy.max(v));
             }
-            let (bx0, bx1) = (lx.ceil().max(0.0), hx.floor().min(w - 1.0));
-            let (by0, by1) = (ly.ceil().max(0.0), hy.floor().min(h - 1.0));
+            // (coordinates go through i64 below: the same values, and x86-64 converts between
+            // f64 and i64 in one instruction, between f64 and u64 in several)
+            // the pixel centres inside the box, on the grid (integer ceil and floor: no libm
+            // call where the CPU has no rounding instruction; clamped first, so they fit)
+            let (bx0, bx1) = (
+                ceil(lx.max(-1.0)).max(0),
+                floor(hx.min(w)).min(w as i64 - 1),
+            );
+            let (by0, by1) = (
+                ceil(ly.max(-1.0)).max(0),
+                floor(hy.min(h)).min(h as i64 - 1),
+            );
             if bx0 > bx1 || by0 > by1 {
                 continue;
             }
@@ -150,37 +160,65 @@ impl Raster {
             let s = if area > 0.0 { 1.0 } else { -1.0 };
             let e =
                 [(p[1], p[2]), (p[2], p[0]), (p[0], p[1])].map(|(a, b)| (a, b.0 - a.0, b.1 - a.1));
+            // Each edge function is monotonic along a row, exactly so in floating point (every
+            // operation in it is monotonic in qx): it grows with x for an edge that bounds the
+            // triangle from the left (s·dy < 0), falls for one from the right (s·dy > 0) and is
+            // constant for a horizontal one. So a row's pixels inside the triangle are one run,
+            // from the first pixel every left edge admits to the last every right edge admits:
+            // both ends are found from the edges' crossings and checked with the exact test,
+            // and the pixels between need none (the same pixels as testing each: a unit test).
+            let side = e.map(|(_, _, dy)| {
+                if s * dy < 0.0 {
+                    Side::Left
+                } else if s * dy > 0.0 {
+                    Side::Right
+                } else {
+                    Side::Flat
+                }
+            });
             for y in by0..=by1 {
-                let qy = y as f64;
+                let qy = y as i64 as f64;
                 let rows = e.map(|(a, dx, _)| dx * (qy - a.1));
-                let ray_y = (qy - kk.cy) / kk.fy;
-                // where the row enters the triangle: the largest of the edges' crossings that
-                // bound it from the left, less a pixel for rounding (the exact test decides)
-                let mut x_in = bx0 as f64;
+                let w = |k: usize, x: usize| {
+                    let (a, _, dy) = e[k];
+                    s * (rows[k] - dy * (x as i64 as f64 - a.0))
+                };
+                let admits =
+                    |which: Side, x: usize| (0..3).all(|k| side[k] != which || w(k, x) >= 0.0);
+                if !admits(Side::Flat, bx0) {
+                    continue;
+                }
+                // where the row enters the triangle: the largest of the left edges' crossings,
+                // less a pixel for rounding; where it leaves: the smallest of the right edges',
+                // plus one
+                let (mut x_in, mut x_out) = (bx0 as f64, bx1 as f64);
                 for (k, (a, _, dy)) in e.iter().enumerate() {
-                    if s * dy < 0.0 {
-                        x_in = x_in.max(a.0 + rows[k] / dy - 1.0);
+                    let cross = a.0 + rows[k] / dy;
+                    match side[k] {
+                        Side::Left => x_in = x_in.max(cross - 1.0),
+                        Side::Right => x_out = x_out.min(cross + 1.0),
+                        Side::Flat => {}
                     }
                 }
-                let start = (x_in as usize).clamp(bx0, bx1 + 1); // x_in ≥ bx0 ≥ 0: the floor
-                let mut entered = false;
-                for x in start..=bx1 {
-                    let qx = x as f64;
-                    let w = |k: usize| {
-                        let (a, _, dy) = e[k];
-                        s * (rows[k] - dy * (qx - a.0))
-                    };
-                    if !(w(0) >= 0.0 && w(1) >= 0.0 && w(2) >= 0.0) {
-                        // a triangle is convex and each edge function monotonic along the row:
-                        // once left, the row holds no more of it
-                        if entered {
-                            break;
-                        }
-                        continue;
-                    }
-                    entered = true;
+                let mut first = (x_in.min(bx1 as f64 + 1.0) as i64 as usize).max(bx0); // x_in ≥ 0: the floor
+                while first <= bx1 && !admits(Side::Left, first) {
+                    first += 1;
+                }
+                if first > bx1 || !admits(Side::Right, first) {
+                    continue;
+                }
+                let mut last = (x_out.max(first as f64) as i64 as usize).min(bx1);
+                while last < bx1 && admits(Side::Right, last + 1) {
+                    last += 1;
+                }
+                while !admits(Side::Right, last) {
+                    last -= 1; // stops at `first` at the latest
+                }
+                let ray_y = (qy - kk.cy) / kk.fy;
+                let row = y * self.k.width;
+                for x in first..=last {
                     let z = nd / n.dot(&Vector3::new(self.ray_x[x], ray_y, 1.0));
-                    let i = y * self.k.width + x;
+                    let i = row + x;
                     if z > 0.0 && (z as f32) < self.depth[i] {
                         self.depth[i] = z as f32;
                         self.face[i] = id as u32;
@@ -194,6 +232,29 @@ impl Raster {
             [win[0], win[1], win[2], win[3]]
         };
     }
+}
+
+/// ⌈v⌉ for |v| < 2⁶³.
+fn ceil(v: f64) -> i64 {
+    let t = v as i64; // towards zero
+    t + i64::from((t as f64) < v)
+}
+
+/// ⌊v⌋ for |v| < 2⁶³.
+fn floor(v: f64) -> i64 {
+    let t = v as i64;
+    t - i64::from((t as f64) > v)
+}
+
+/// Which way an edge function changes along a row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Side {
+    /// Grows with x: the edge bounds the triangle from the left.
+    Left,
+    /// Falls with x: from the right.
+    Right,
+    /// Constant (a horizontal edge).
+    Flat,
 }
 
 /// Twice the signed area of (a, b, q): which side of a → b the point q is on.
@@ -237,5 +298,93 @@ mod tests {
         r.render(k, &faces[2..], None);
         assert_eq!(r.face_at(20, 6), NO_FACE, "the last window was cleared");
         assert_eq!(r.window, [15, 26, 15, 26]);
+    }
+
+    /// The reference the render must equal: every pixel of a face's bounding box tested with
+    /// [`edge`], the nearest face kept.
+    fn per_pixel(k: Pinhole, faces: &[[Vector3<f64>; 3]]) -> (Vec<f32>, Vec<u32>) {
+        let mut depth = vec![f32::INFINITY; k.width * k.height];
+        let mut face = vec![NO_FACE; k.width * k.height];
+        for (id, tri) in faces.iter().enumerate() {
+            let p = tri.map(|v| k.project(&v));
+            let area = edge(p[0], p[1], p[2]);
+            if tri.iter().any(|v| v.z < NEAR_M) || area.abs() < 1e-12 {
+                continue;
+            }
+            let s = area.signum();
+            let n = (tri[1] - tri[0]).cross(&(tri[2] - tri[0]));
+            for y in 0..k.height {
+                for x in 0..k.width {
+                    let q = (x as f64, y as f64);
+                    let inside = [(1, 2), (2, 0), (0, 1)]
+                        .iter()
+                        .all(|&(a, b)| s * edge(p[a], p[b], q) >= 0.0);
+                    let ray = Vector3::new((q.0 - k.cx) / k.fx, (q.1 - k.cy) / k.fy, 1.0);
+                    let z = n.dot(&tri[0]) / n.dot(&ray);
+                    let i = y * k.width + x;
+                    if inside && z > 0.0 && (z as f32) < depth[i] {
+                        depth[i] = z as f32;
+                        face[i] = id as u32;
+                    }
+                }
+            }
+        }
+        (depth, face)
+    }
+
+    #[test]
+    fn each_row_draws_the_pixels_a_per_pixel_test_draws() {
+        let k = Pinhole {
+            fx: 300.0,
+            fy: 300.0,
+            cx: 40.0,
+            cy: 30.0,
+            width: 81,
+            height: 61,
+        };
+        // triangles of every size and orientation, slivers, horizontal and vertical edges,
+        // vertices on pixel centres and off the grid
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut faces = Vec::new();
+        for i in 0..400 {
+            let c = Vector3::new(
+                uniform() * 0.4 - 0.2,
+                uniform() * 0.3 - 0.15,
+                1.0 + uniform(),
+            );
+            let size = [0.002, 0.02, 0.2][i % 3];
+            let mut v = [0; 3].map(|_| {
+                c + Vector3::new(uniform() - 0.5, uniform() - 0.5, uniform() - 0.5) * size
+            });
+            match i % 5 {
+                // a horizontal edge, a vertical one, on pixel centres
+                0 => v[1].y = v[0].y * v[1].z / v[0].z,
+                1 => v[1].x = v[0].x * v[1].z / v[0].z,
+                2 => {
+                    for p in &mut v {
+                        p.x = ((p.x / p.z * k.fx).round()) / k.fx * p.z;
+                        p.y = ((p.y / p.z * k.fy).round()) / k.fy * p.z;
+                    }
+                }
+                _ => {}
+            }
+            faces.push(v);
+        }
+        for n in [1, 7, faces.len()] {
+            let mut r = Raster::new(k);
+            r.render(k, &faces[..n], None);
+            let (depth, face) = per_pixel(k, &faces[..n]);
+            assert_eq!(r.face, face, "{n} faces");
+            assert_eq!(
+                r.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
+                depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+            );
+        }
     }
 }

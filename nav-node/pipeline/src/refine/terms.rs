@@ -93,12 +93,12 @@ impl<'a> FrameView<'a> {
         }
         // x, y ≥ 0 here: truncation is the floor (and no libm call where the CPU has no
         // rounding instruction)
-        let (x0, y0) = (x as usize, y as usize);
+        let (x0, y0) = (x as i64 as usize, y as i64 as usize); // via i64: one instruction on x86-64
         let (x1, y1) = (
             (x0 + 1).min(self.rgb.width as usize - 1),
             (y0 + 1).min(self.rgb.height as usize - 1),
         );
-        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let (fx, fy) = (x - x0 as i64 as f64, y - y0 as i64 as f64);
         let top = self.grey_px(x0, y0) * (1.0 - fx) + self.grey_px(x1, y0) * fx;
         let bottom = self.grey_px(x0, y1) * (1.0 - fx) + self.grey_px(x1, y1) * fx;
         Some(top * (1.0 - fy) + bottom * fy)
@@ -226,7 +226,7 @@ pub fn depth_term(
                 continue;
             }
             stats.samples += 1;
-            let ray = raster.k.ray(x as f64, y as f64);
+            let ray = raster.k.ray(x as i64 as f64, y as i64 as f64);
             let p = ray * z;
             let (n, v0) = (normals[f as usize], faces[f as usize][0]);
             // the noise from the model's depth here, not the measured one: a weight that grew
@@ -323,7 +323,7 @@ fn contour_search(
         if !(x >= -0.5 && y >= -0.5) {
             return false;
         }
-        let (x, y) = ((x + 0.5) as usize, (y + 0.5) as usize);
+        let (x, y) = ((x + 0.5) as i64 as usize, (y + 0.5) as i64 as usize);
         x < dw && y < dh && frame.depth_at(x, y) > 0.0
     };
     let last = (-steps..=steps)
@@ -375,7 +375,7 @@ fn search(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), s: &EdgeSearch) -
     let mut steps = [0.0f64; 63];
     let count = (2 * half + 1) as usize;
     for (k, g) in steps.iter_mut().enumerate().take(count) {
-        let next = profile(frame, u, n, -half as f64 + k as f64 + 0.5)?;
+        let next = profile(frame, u, n, -half as f64 + k as i64 as f64 + 0.5)?;
         *g = (next - prev).abs();
         prev = next;
     }
@@ -388,14 +388,14 @@ fn search(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), s: &EdgeSearch) -
         if g < s.min_contrast || g < left || g < right {
             continue;
         }
-        let off = k as f64 - half as f64;
+        let off = k as i64 as f64 - half as f64;
         let score = g * (-0.5 * (off / spread).powi(2)).exp();
         if best.is_none_or(|(_, b)| score > b) {
             best = Some((k, score));
         }
     }
     let (k, _) = best?;
-    let mut off = k as f64 - half as f64;
+    let mut off = k as i64 as f64 - half as f64;
     if k > 0 && k + 1 < count {
         let (a, b, c) = (steps[k - 1], steps[k], steps[k + 1]);
         let d = a - 2.0 * b + c;
