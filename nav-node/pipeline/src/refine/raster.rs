@@ -89,6 +89,12 @@ impl Raster {
         self.face[y as usize * self.k.width + x as usize]
     }
 
+    /// x of the ray through column `x` at the last render's intrinsics: `Pinhole::ray`'s, the
+    /// same bits.
+    pub fn ray_x(&self, x: usize) -> f64 {
+        self.ray_x[x]
+    }
+
     /// Depth of the nearest face at pixel (x, y), m (infinite where there is none).
     pub fn depth_at(&self, x: usize, y: usize) -> f32 {
         self.depth[y * self.k.width + x]
@@ -176,6 +182,7 @@ impl Raster {
                     Side::Flat
                 }
             });
+            let inv_dy = e.map(|(_, _, dy)| 1.0 / dy);
             for y in by0..=by1 {
                 let qy = y as i64 as f64;
                 let rows = e.map(|(a, dx, _)| dx * (qy - a.1));
@@ -192,8 +199,9 @@ impl Raster {
                 // less a pixel for rounding; where it leaves: the smallest of the right edges',
                 // plus one
                 let (mut x_in, mut x_out) = (bx0 as f64, bx1 as f64);
-                for (k, (a, _, dy)) in e.iter().enumerate() {
-                    let cross = a.0 + rows[k] / dy;
+                for (k, (a, _, _)) in e.iter().enumerate() {
+                    // an estimate only (the exact test below decides): by the reciprocal
+                    let cross = a.0 + rows[k] * inv_dy[k];
                     match side[k] {
                         Side::Left => x_in = x_in.max(cross - 1.0),
                         Side::Right => x_out = x_out.min(cross + 1.0),

@@ -216,6 +216,8 @@ pub fn depth_term(
     let mut stats = TermStats::default();
     let [x0, x1, y0, y1] = raster.window;
     for y in y0..y1 {
+        // `Pinhole::ray`, its y once a row and its x from the render's table (the same bits)
+        let ray_y = (y as i64 as f64 - raster.k.cy) / raster.k.fy;
         for x in x0..x1 {
             let f = raster.face_at(x as i64, y as i64);
             if f == NO_FACE {
@@ -226,7 +228,7 @@ pub fn depth_term(
                 continue;
             }
             stats.samples += 1;
-            let ray = raster.k.ray(x as i64 as f64, y as i64 as f64);
+            let ray = Vector3::new(raster.ray_x(x), ray_y, 1.0);
             let p = ray * z;
             let (n, v0) = (normals[f as usize], faces[f as usize][0]);
             // the noise from the model's depth here, not the measured one: a weight that grew
