@@ -201,7 +201,8 @@ impl Refiner {
     fn place(&mut self, r: &Rotation3<f64>, t: &Vector3<f64>) {
         let m = &self.model;
         for (i, f) in m.faces.iter().enumerate() {
-            let fc = f.map(|v| r * v + t);
+            // written out: `f.map(..)` calls its closure once per vertex, not inlined here
+            let fc = [r * f[0] + t, r * f[1] + t, r * f[2] + t];
             let n = r * m.normals[i];
             self.front[i] = n.dot(&fc[0]) < 0.0;
             self.drawn[i] = self.front[i] || !m.closed[i];
@@ -230,12 +231,26 @@ impl Refiner {
         let mut normal = Normal::zero();
         let mut depth = TermStats::default();
         let mut edges = TermStats::default();
+        // first the depth alone fixes the translation, rotation held by the prior: a depth map
+        // says little about rotation, and far from it its associations pull rotation astray;
+        // then both terms from a good translation, the edge search range shrinking
+        let image_iteration = iteration
+            .checked_sub(DEPTH_FIRST_ITERATIONS * u32::from(cfg.depth_term))
+            .filter(|_| cfg.image_term);
+        if image_iteration.is_some() {
+            self.rgb_raster
+                .render(frame.k, &self.faces_cam, Some(&self.drawn[..]));
+        }
         if cfg.depth_term {
             let kd = frame
                 .k
                 .scaled_to(frame.depth.width as usize, frame.depth.height as usize);
-            self.depth_raster
-                .render(kd, &self.faces_cam, Some(&self.drawn[..]));
+            // at half the image's resolution the depth map's z-buffer is every other pixel of
+            // the image's, to the bit (`Raster::subsample`): taken from it when there is one
+            if image_iteration.is_none() || !self.depth_raster.subsample(kd, &self.rgb_raster) {
+                self.depth_raster
+                    .render(kd, &self.faces_cam, Some(&self.drawn[..]));
+            }
             depth = depth_term(
                 frame,
                 &self.depth_raster,
@@ -248,14 +263,7 @@ impl Refiner {
                 &mut normal,
             );
         }
-        // first the depth alone fixes the translation, rotation held by the prior: a depth map
-        // says little about rotation, and far from it its associations pull rotation astray;
-        // then both terms from a good translation, the edge search range shrinking
-        let image_iteration =
-            iteration.checked_sub(DEPTH_FIRST_ITERATIONS * u32::from(cfg.depth_term));
-        if let (true, Some(image_iteration)) = (cfg.image_term, image_iteration) {
-            self.rgb_raster
-                .render(frame.k, &self.faces_cam, Some(&self.drawn[..]));
+        if let Some(image_iteration) = image_iteration {
             // the first image iteration looks at the outer contour in the depth map: a start
             // whose contour is off by more than the grey-level search can follow goes through
             // the coarse stage (the contour alone, searched further: a wide basin) first

@@ -52,6 +52,9 @@ impl Pinhole {
     }
 }
 
+/// Twice the projected area, px², under which a face is left out (degenerate).
+const MIN_AREA: f64 = 1e-12;
+
 /// Closest a face may come to the camera before it is left out, m.
 const NEAR_M: f64 = 0.02;
 
@@ -66,6 +69,9 @@ pub struct Raster {
     ray_x: Vec<f64>,
     /// Window drawn into by the last render: x0..x1, y0..y1 (exclusive ends).
     pub window: [usize; 4],
+    /// The last render drew a face under four times the degenerate-area bound, which a grid
+    /// of half the resolution would leave out ([`Raster::subsample`]).
+    slivers: bool,
 }
 
 impl Raster {
@@ -78,6 +84,7 @@ impl Raster {
             face: vec![NO_FACE; n],
             ray_x: vec![0.0; k.width],
             window: [0, 0, 0, 0],
+            slivers: false,
         }
     }
 
@@ -123,6 +130,7 @@ impl Raster {
         }
         let (w, h) = (self.k.width as f64, self.k.height as f64);
         let mut win = [usize::MAX, 0, usize::MAX, 0];
+        let mut slivers = false;
         for (id, tri) in faces.iter().enumerate() {
             if drawn.is_some_and(|d| !d[id]) || tri.iter().any(|p| p.z < NEAR_M) {
                 continue;
@@ -148,9 +156,10 @@ impl Raster {
                 continue;
             }
             let area = edge(p[0], p[1], p[2]);
-            if area.abs() < 1e-12 {
+            if area.abs() < MIN_AREA {
                 continue;
             }
+            slivers |= area.abs() < 4.0 * MIN_AREA;
             // depth at a pixel: where its ray meets the face's plane (exact, not interpolated)
             let n = (tri[1] - tri[0]).cross(&(tri[2] - tri[0]));
             let nd = n.dot(&tri[0]);
@@ -239,6 +248,57 @@ impl Raster {
         } else {
             [win[0], win[1], win[2], win[3]]
         };
+        self.slivers = slivers;
+    }
+
+    /// This grid as [`Raster::render`] would draw it with intrinsics `k`, taken from the last
+    /// render of `src`, when that is exact: `k` is `src`'s at half the resolution (focal lengths
+    /// and principal point halved, every other pixel of `src`'s, 2w − 1 × 2h − 1 of them) and
+    /// `src` drew no face too thin for this grid. Then every projection and edge-function
+    /// difference here is exactly half `src`'s (a power of two: no rounding changes), the edge
+    /// functions exactly a quarter, each ray the same bits, so the same pixels are inside and
+    /// each depth is the same. Returns false, having done nothing, otherwise.
+    pub fn subsample(&mut self, k: Pinhole, src: &Raster) -> bool {
+        let half = |a: f64, b: f64| a == b * 0.5;
+        let exact = half(k.fx, src.k.fx)
+            && half(k.fy, src.k.fy)
+            && half(k.cx, src.k.cx)
+            && half(k.cy, src.k.cy)
+            && self.k.width > 0
+            && self.k.height > 0
+            && src.k.width == 2 * self.k.width - 1
+            && src.k.height == 2 * self.k.height - 1
+            && !src.slivers;
+        if !exact {
+            return false;
+        }
+        self.k = Pinhole {
+            width: self.k.width,
+            height: self.k.height,
+            ..k
+        };
+        let [x0, x1, y0, y1] = self.window;
+        for y in y0..y1 {
+            let row = y * self.k.width;
+            self.depth[row + x0..row + x1].fill(f32::INFINITY);
+            self.face[row + x0..row + x1].fill(NO_FACE);
+        }
+        let kk = self.k;
+        for (x, r) in self.ray_x.iter_mut().enumerate() {
+            *r = (x as f64 - kk.cx) / kk.fx;
+        }
+        // pixel x here is 2x there: the ones inside src's window
+        let [x0, x1, y0, y1] = src.window.map(|v| v.div_ceil(2));
+        for y in y0..y1 {
+            let (row, src_row) = (y * self.k.width, 2 * y * src.k.width);
+            for x in x0..x1 {
+                self.depth[row + x] = src.depth[src_row + 2 * x];
+                self.face[row + x] = src.face[src_row + 2 * x];
+            }
+        }
+        self.window = [x0, x1, y0, y1];
+        self.slivers = false;
+        true
     }
 }
 
@@ -384,6 +444,37 @@ mod tests {
             }
             faces.push(v);
         }
+        // the grid of half the resolution, from the full one's render, as its own render
+        let kd = k.scaled_to(41, 31);
+        let (mut full, mut sub, mut direct) = (Raster::new(k), Raster::new(kd), Raster::new(kd));
+        for n in [1, 7, 150, faces.len()] {
+            full.render(k, &faces[..n], None);
+            direct.render(kd, &faces[..n], None);
+            assert!(
+                sub.subsample(kd, &full),
+                "{n} faces: half the grid is exact"
+            );
+            assert_eq!(sub.face, direct.face, "{n} faces");
+            assert_eq!(
+                sub.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
+                direct.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+            );
+            let [x0, x1, y0, y1] = direct.window;
+            let [sx0, sx1, sy0, sy1] = sub.window;
+            assert!(
+                sx0 <= x0 && x1 <= sx1 && sy0 <= y0 && y1 <= sy1,
+                "window covers"
+            );
+        }
+        // another ratio, or a sliver the half grid leaves out: not taken
+        assert!(!sub.subsample(k.scaled_to(40, 31), &full));
+        let sliver = [[
+            Vector3::new(0.0, 0.0, 1.0),
+            Vector3::new(0.1, 0.0, 1.0),
+            Vector3::new(0.2, 2e-16, 1.0),
+        ]];
+        full.render(k, &sliver, None);
+        assert!(!sub.subsample(kd, &full));
         for n in [1, 7, faces.len()] {
             let mut r = Raster::new(k);
             r.render(k, &faces[..n], None);
