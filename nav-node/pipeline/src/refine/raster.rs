@@ -107,11 +107,9 @@ impl Raster {
         self.depth[y * self.k.width + x]
     }
 
-    /// Renders the faces (camera frame) with intrinsics `k` (the grid's size stays). With
-    /// `drawn` (one flag per face), only the faces flagged are drawn: the back faces of a
-    /// closed, outward mesh are always behind one of its front faces, so leaving them out
-    /// changes no visible pixel and halves the work.
-    pub fn render(&mut self, k: Pinhole, faces: &[[Vector3<f64>; 3]], drawn: Option<&[bool]>) {
+    /// Takes intrinsics `k` (the grid's size stays), clears the last window and makes the
+    /// column rays of `Pinhole::ray` (the same operations, done once).
+    fn begin(&mut self, k: Pinhole) {
         self.k = Pinhole {
             width: self.k.width,
             height: self.k.height,
@@ -123,11 +121,19 @@ impl Raster {
             self.depth[row + x0..row + x1].fill(f32::INFINITY);
             self.face[row + x0..row + x1].fill(NO_FACE);
         }
-        // the rays of `Pinhole::ray`, by column and by row: the same operations, done once
         let kk = self.k;
         for (x, r) in self.ray_x.iter_mut().enumerate() {
             *r = (x as f64 - kk.cx) / kk.fx;
         }
+    }
+
+    /// Renders the faces (camera frame) with intrinsics `k` (the grid's size stays). With
+    /// `drawn` (one flag per face), only the faces flagged are drawn: the back faces of a
+    /// closed, outward mesh are always behind one of its front faces, so leaving them out
+    /// changes no visible pixel and halves the work.
+    pub fn render(&mut self, k: Pinhole, faces: &[[Vector3<f64>; 3]], drawn: Option<&[bool]>) {
+        self.begin(k);
+        let kk = self.k;
         let (w, h) = (self.k.width as f64, self.k.height as f64);
         let mut win = [usize::MAX, 0, usize::MAX, 0];
         let mut slivers = false;
@@ -272,21 +278,7 @@ impl Raster {
         if !exact {
             return false;
         }
-        self.k = Pinhole {
-            width: self.k.width,
-            height: self.k.height,
-            ..k
-        };
-        let [x0, x1, y0, y1] = self.window;
-        for y in y0..y1 {
-            let row = y * self.k.width;
-            self.depth[row + x0..row + x1].fill(f32::INFINITY);
-            self.face[row + x0..row + x1].fill(NO_FACE);
-        }
-        let kk = self.k;
-        for (x, r) in self.ray_x.iter_mut().enumerate() {
-            *r = (x as f64 - kk.cx) / kk.fx;
-        }
+        self.begin(k);
         // pixel x here is 2x there: the ones inside src's window
         let [x0, x1, y0, y1] = src.window.map(|v| v.div_ceil(2));
         for y in y0..y1 {
@@ -401,7 +393,7 @@ mod tests {
     }
 
     #[test]
-    fn each_row_draws_the_pixels_a_per_pixel_test_draws() {
+    fn rows_as_runs_and_the_half_grid_draw_what_a_per_pixel_test_draws() {
         let k = Pinhole {
             fx: 300.0,
             fy: 300.0,
