@@ -95,3 +95,22 @@ impl Drop for ChildGuard {
         let _ = self.0.wait();
     }
 }
+
+/// The default config (`deploy/config/nav-node.toml`) written to `dir/name` with the manifest
+/// path made absolute and each `(from, to)` of `edit` replaced (a test fails on one not there).
+pub fn node_config(dir: &Path, name: &str, edit: &[(&str, &str)]) -> PathBuf {
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let mut text = std::fs::read_to_string(repo.join("deploy/config/nav-node.toml")).unwrap();
+    let manifest = repo.join("models/flight/manifest.toml");
+    text = text.replace(
+        "\"../../models/flight/manifest.toml\"",
+        &format!("{:?}", manifest.display().to_string()),
+    );
+    for (from, to) in edit {
+        assert!(text.contains(from), "config has no `{from}`");
+        text = text.replace(from, to);
+    }
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}

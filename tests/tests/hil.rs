@@ -201,6 +201,38 @@ fn a_failing_criterion_gives_a_non_zero_exit_and_says_which_and_by_how_much() {
 }
 
 #[test]
+fn every_deadline_miss_of_a_run_shorter_than_the_health_period_is_in_its_metrics() {
+    // a deadline no frame can meet: each of the run's frames is a miss, and the whole run
+    // (a few frames in lockstep) is over long before the node's first periodic health
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = nav_e2e::node_config(
+        dir.path(),
+        "tight.toml",
+        &[("deadline_ms = 20.0", "deadline_ms = 0.001")],
+    );
+    let out = dir.path().join("run");
+    let o = hil(
+        &out,
+        &[
+            "--scenario",
+            "approach",
+            "--seed",
+            "46",
+            "--frames",
+            "6",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--max-deadline-misses",
+            "0",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(2), "{stdout}");
+    assert!(stdout.contains("max_deadline_misses"), "{stdout}");
+    assert_eq!(metrics(&out)["deadline_misses"], 6, "{stdout}");
+}
+
+#[test]
 fn a_node_killed_mid_run_gives_a_clear_error_and_no_hang() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");

@@ -21,19 +21,7 @@ fn repo() -> PathBuf {
 
 /// The default config with the manifest path made absolute and `edit` applied.
 fn config(dir: &Path, name: &str, edit: &[(&str, &str)]) -> PathBuf {
-    let mut text = std::fs::read_to_string(repo().join("deploy/config/nav-node.toml")).unwrap();
-    let manifest = repo().join("models/flight/manifest.toml");
-    text = text.replace(
-        "\"../../models/flight/manifest.toml\"",
-        &format!("{:?}", manifest.display().to_string()),
-    );
-    for (from, to) in edit {
-        assert!(text.contains(from), "config has no `{from}`");
-        text = text.replace(from, to);
-    }
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
+    nav_e2e::node_config(dir, name, edit)
 }
 
 fn recording(dir: &Path, frames: usize) -> PathBuf {

@@ -215,8 +215,10 @@ fn drive_started(
     }
     std::thread::sleep(Duration::from_millis(50));
     latest_health(&health_sub, &mut last_health);
-    if fault_log.is_some() {
-        // its counts are compared with the harness's: the periodic health may be a second old
+    if error.is_none() {
+        // the periodic health may be a period old (a second by default), and a run can be
+        // shorter than that (200 frames in lockstep take about one): its counts, deadline
+        // misses and the fault log's among them, come from the node's answer, which is current
         last_health = status(&node, Duration::from_secs(2)).or(last_health);
     }
     if let Some(e) = error.as_mut() {
