@@ -24,6 +24,19 @@ fn hil(out: &Path, extra: &[&str]) -> Output {
         .unwrap()
 }
 
+/// Runs `hil` with `args`, which must fail on `criterion` (exit 2, the criterion named); its
+/// stdout.
+fn fails_on(out: &Path, args: &[&str], criterion: &str) -> String {
+    let o = hil(out, args);
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(o.status.code(), Some(2), "{stdout}");
+    assert!(
+        stdout.contains("FAIL") && stdout.contains(criterion),
+        "{stdout}"
+    );
+    stdout
+}
+
 fn metrics(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
@@ -168,27 +181,19 @@ fn a_failing_criterion_gives_a_non_zero_exit_and_says_which_and_by_how_much() {
     let out = dir.path().join("run");
     let criteria = dir.path().join("criteria.toml");
     std::fs::write(&criteria, "max_e_t = 1.0\nmin_valid_fraction = 0.0\n").unwrap();
-    let o = hil(
-        &out,
-        &[
-            "--scenario",
-            "retreat",
-            "--seed",
-            "42",
-            "--frames",
-            "12",
-            "--criteria",
-            criteria.to_str().unwrap(),
-            "--max-e-q-deg",
-            "0.0001",
-        ],
-    );
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(2), "{stdout}");
-    assert!(
-        stdout.contains("FAIL") && stdout.contains("max_e_q_deg") && stdout.contains("> 0.0001"),
-        "{stdout}"
-    );
+    let run = [
+        "--scenario",
+        "retreat",
+        "--seed",
+        "42",
+        "--frames",
+        "12",
+        "--criteria",
+    ];
+    let limit = ["--max-e-q-deg", "0.0001"];
+    let args = [&run[..], &[criteria.to_str().unwrap()], &limit].concat();
+    let stdout = fails_on(&out, &args, "max_e_q_deg");
+    assert!(stdout.contains("> 0.0001"), "{stdout}");
     assert!(
         !stdout.contains("max_e_t "),
         "a criterion that holds is not listed as failed: {stdout}"
@@ -211,24 +216,21 @@ fn every_deadline_miss_of_a_run_shorter_than_the_health_period_is_in_its_metrics
         &[("deadline_ms = 20.0", "deadline_ms = 0.001")],
     );
     let out = dir.path().join("run");
-    let o = hil(
-        &out,
-        &[
-            "--scenario",
-            "approach",
-            "--seed",
-            "46",
-            "--frames",
-            "6",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--max-deadline-misses",
-            "0",
-        ],
-    );
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(2), "{stdout}");
-    assert!(stdout.contains("max_deadline_misses"), "{stdout}");
+    let run = [
+        "--scenario",
+        "approach",
+        "--seed",
+        "46",
+        "--frames",
+        "6",
+        "--config",
+    ];
+    let args = [
+        &run[..],
+        &[cfg.to_str().unwrap(), "--max-deadline-misses", "0"],
+    ]
+    .concat();
+    let stdout = fails_on(&out, &args, "max_deadline_misses");
     assert_eq!(metrics(&out)["deadline_misses"], 6, "{stdout}");
 }
 
