@@ -146,10 +146,10 @@ impl Raster {
             for (u, v) in p {
                 (lx, hx, ly, hy) = (lx.min(u), hx.max(u), ly.min(v), hy.max(v));
             }
-            // (coordinates go through i64 below: the same values, and x86-64 converts between
-            // f64 and i64 in one instruction, between f64 and u64 in several)
-            // the pixel centres inside the box, on the grid (integer ceil and floor: no libm
-            // call where the CPU has no rounding instruction; clamped first, so they fit)
+            // the pixel centres inside the box, on the grid: integer ceil and floor (no libm
+            // call where the CPU has no rounding instruction; clamped first, so they fit), and
+            // coordinates through i64 below (the same values; x86-64 converts between f64 and
+            // i64 in one instruction, between f64 and u64 in several)
             let (bx0, bx1) = (
                 ceil(lx.max(-1.0)).max(0),
                 floor(hx.min(w)).min(w as i64 - 1),
