@@ -46,7 +46,7 @@ use model::TargetModel;
 use raster::{Pinhole, Raster};
 use terms::{
     ContourSearch, EdgeFinder, EdgeSearch, FrameView, GreySearch, Normal, Robust, TermStats,
-    depth_term, image_term,
+    Visibility, depth_term, image_term,
 };
 
 /// Most image edge samples per iteration.
@@ -139,7 +139,11 @@ pub struct Refiner {
     drawn: Vec<bool>,
     ends_cam: Vec<[Vector3<f64>; 2]>,
     depth_raster: Raster,
+    /// The image's z-buffer, where the image term's visibility needs one of its own
+    /// ([`Grids::visibility_scale`]; empty otherwise).
     rgb_raster: Raster,
+    /// Pixels of the z-buffer the image term reads visibility in per image pixel, x and y.
+    visibility_scale: Option<(f64, f64)>,
     prior_info: Vector6<f64>,
     /// This refinement goes through the coarse stage (set at its first image iteration).
     coarse: bool,
@@ -152,6 +156,27 @@ pub struct Grids {
     pub rgb: (usize, usize),
     /// Depth width, height.
     pub depth: (usize, usize),
+}
+
+impl Grids {
+    /// Where the image term's visibility (which model face an image point sees) can be read
+    /// in the depth map's z-buffer, rendered for the depth term anyway: when the depth grid has
+    /// at least half the image's pixels on both axes (2 × 203 ≥ 405 in the shipped geometry,
+    /// 2 × 320 ≥ 640 in a common one). Then its pixels per image pixel, x and y; `None` when
+    /// the image needs a z-buffer of its own. Rendering the depth map's grid alone takes a quarter of the pixels and half the
+    /// rows of the image's: a quarter less time in the refinement (the bench's approach,
+    /// `deploy/README.md`).
+    pub fn visibility_scale(&self) -> Option<(f64, f64)> {
+        let ratio =
+            |rgb: usize, depth: usize| (depth.max(2) as f64 - 1.0) / (rgb.max(2) as f64 - 1.0);
+        let half = |rgb: usize, depth: usize| 2 * depth >= rgb;
+        (half(self.rgb.0, self.depth.0) && half(self.rgb.1, self.depth.1)).then(|| {
+            (
+                ratio(self.rgb.0, self.depth.0),
+                ratio(self.rgb.1, self.depth.1),
+            )
+        })
+    }
 }
 
 impl Refiner {
@@ -175,7 +200,11 @@ impl Refiner {
             drawn: vec![true; n],
             ends_cam: vec![[Vector3::zeros(); 2]; model.edges.len()],
             depth_raster: Raster::new(k(grids.depth)),
-            rgb_raster: Raster::new(k(grids.rgb)),
+            rgb_raster: Raster::new(k(match grids.visibility_scale() {
+                Some(_) => (0, 0),
+                None => grids.rgb,
+            })),
+            visibility_scale: grids.visibility_scale(),
             cfg,
             model,
             prior_info,
@@ -237,20 +266,21 @@ impl Refiner {
         let image_iteration = iteration
             .checked_sub(DEPTH_FIRST_ITERATIONS * u32::from(cfg.depth_term))
             .filter(|_| cfg.image_term);
-        if image_iteration.is_some() {
+        let kd = frame
+            .k
+            .scaled_to(frame.depth.width as usize, frame.depth.height as usize);
+        // the image term's visibility in the depth map's z-buffer where it can be
+        // ([`Grids::visibility_scale`]), in the image's own otherwise
+        let in_depth = self.visibility_scale.is_some();
+        if image_iteration.is_some() && !in_depth {
             self.rgb_raster
                 .render(frame.k, &self.faces_cam, Some(&self.drawn[..]));
         }
+        if cfg.depth_term || (image_iteration.is_some() && in_depth) {
+            self.depth_raster
+                .render(kd, &self.faces_cam, Some(&self.drawn[..]));
+        }
         if cfg.depth_term {
-            let kd = frame
-                .k
-                .scaled_to(frame.depth.width as usize, frame.depth.height as usize);
-            // at half the image's resolution the depth map's z-buffer is every other pixel of
-            // the image's, to the bit (`Raster::subsample`): taken from it when there is one
-            if image_iteration.is_none() || !self.depth_raster.subsample(kd, &self.rgb_raster) {
-                self.depth_raster
-                    .render(kd, &self.faces_cam, Some(&self.drawn[..]));
-            }
             depth = depth_term(
                 frame,
                 &self.depth_raster,
@@ -284,7 +314,7 @@ impl Refiner {
                     .min(32.0);
                 edges = image_term(
                     frame,
-                    &self.rgb_raster,
+                    &self.visibility(),
                     &self.model.edges,
                     &self.ends_cam,
                     &self.front,
@@ -313,6 +343,21 @@ impl Refiner {
         (normal, depth, edges)
     }
 
+    /// The z-buffer the image term's visibility is read in, as the last render of an image
+    /// iteration left it.
+    fn visibility(&self) -> Visibility<'_> {
+        match self.visibility_scale {
+            Some(scale) => Visibility {
+                raster: &self.depth_raster,
+                scale,
+            },
+            None => Visibility {
+                raster: &self.rgb_raster,
+                scale: (1.0, 1.0),
+            },
+        }
+    }
+
     /// The robust weighting of every term.
     fn robust(&self) -> Robust {
         Robust {
@@ -333,8 +378,8 @@ impl Refiner {
         }
     }
 
-    /// The outer contour's term in the depth map at the placement and RGB raster of the last
-    /// [`Self::place`] and render (the start of the image iterations): its normal equations
+    /// The outer contour's term in the depth map at the placement and visibility z-buffer of
+    /// the last [`Self::place`] and render (the start of the image iterations): its normal equations
     /// apart, and its figures.
     fn contour_probe(
         &self,
@@ -348,7 +393,7 @@ impl Refiner {
         };
         let stats = image_term(
             frame,
-            &self.rgb_raster,
+            &self.visibility(),
             &self.model.edges,
             &self.ends_cam,
             &self.front,
@@ -939,19 +984,44 @@ mod tests {
             r,
             t,
         };
-        let mut refiner = Refiner::new(c, model, GRIDS);
-        let (r0, t0) = perturbed(&r, &t, 1.0, 0.005);
-        let out = refiner.refine_with(&view(&h, &b), r0, t0, &mut finder);
-        assert_eq!(out.status, NAV_REFINE_OK, "{out:?}");
-        let (eq, et) = (so3::angle_between(&out.r, &r), (out.t - t).norm());
-        assert!(
-            eq < 1e-6 && et < 1e-6,
-            "rotation {eq} rad, translation {et} m"
+        // visibility in the depth map's z-buffer (the shipped grids, half the image's), and
+        // in the image's own (a depth grid of a quarter: too coarse to read it in)
+        let quarter = Grids {
+            rgb: GRIDS.rgb,
+            depth: (102, 71),
+        };
+        assert_eq!(GRIDS.visibility_scale(), Some((0.5, 0.5)));
+        assert_eq!(quarter.visibility_scale(), None);
+        for grids in [GRIDS, quarter] {
+            let mut refiner = Refiner::new(c, model.clone(), grids);
+            let (r0, t0) = perturbed(&r, &t, 1.0, 0.005);
+            let out = refiner.refine_with(&view(&h, &b), r0, t0, &mut finder);
+            assert_eq!(out.status, NAV_REFINE_OK, "{grids:?}: {out:?}");
+            let (eq, et) = (so3::angle_between(&out.r, &r), (out.t - t).norm());
+            assert!(
+                eq < 1e-6 && et < 1e-6,
+                "{grids:?}: rotation {eq} rad, translation {et} m"
+            );
+            assert!(out.edges.inliers > 100, "{grids:?}: {}", out.edges.inliers);
+            // at the truth the exact edges lie on the model's: residuals vanish
+            assert!(out.edges.inliers <= out.edges.samples, "{:?}", out.edges);
+            assert!(out.edges.rms() < 1e-3, "{grids:?}: {:?}", out.edges);
+        }
+    }
+
+    #[test]
+    fn visibility_is_read_in_the_depth_grid_down_to_half_the_image_resolution() {
+        let at = |rgb, depth| Grids { rgb, depth }.visibility_scale();
+        assert_eq!(at((405, 281), (405, 281)), Some((1.0, 1.0)));
+        assert_eq!(at((405, 281), (203, 141)), Some((0.5, 0.5)));
+        assert_eq!(
+            at((640, 480), (320, 240)),
+            Some((319.0 / 639.0, 239.0 / 479.0))
         );
-        assert!(out.edges.inliers > 100, "{}", out.edges.inliers);
-        // at the truth the exact edges lie on the model's: residuals vanish
-        assert!(out.edges.inliers <= out.edges.samples, "{:?}", out.edges);
-        assert!(out.edges.rms() < 1e-3, "{:?}", out.edges);
+        // coarser than half on one axis: the image's own z-buffer
+        assert_eq!(at((405, 281), (203, 140)), None);
+        assert_eq!(at((405, 281), (202, 141)), None);
+        assert_eq!(at((640, 480), (160, 120)), None);
     }
 
     /// The exact edges moved by ±`shift_px` along the normal, the sign changing with each pass

@@ -1,6 +1,7 @@
 //! A z-buffer of the target model at a pose, in a camera's pixel grid: for each pixel the
 //! nearest face and its depth. The refinement renders it at the depth map's resolution (which
-//! model face each depth pixel sees) and at the image's (which model edges are visible).
+//! model face each depth pixel sees, and which model edges the image shows), and at the
+//! image's for the image term where the depth map's grid is coarser than half the image's.
 //! Buffers are sized once; a render clears only the window it drew into last time.
 
 use nalgebra::Vector3;
@@ -69,9 +70,6 @@ pub struct Raster {
     ray_x: Vec<f64>,
     /// Window drawn into by the last render: x0..x1, y0..y1 (exclusive ends).
     pub window: [usize; 4],
-    /// The last render drew a face under four times the degenerate-area bound, which a grid
-    /// of half the resolution would leave out ([`Raster::subsample`]).
-    slivers: bool,
 }
 
 impl Raster {
@@ -84,7 +82,6 @@ impl Raster {
             face: vec![NO_FACE; n],
             ray_x: vec![0.0; k.width],
             window: [0, 0, 0, 0],
-            slivers: false,
         }
     }
 
@@ -136,7 +133,6 @@ impl Raster {
         let kk = self.k;
         let (w, h) = (self.k.width as f64, self.k.height as f64);
         let mut win = [usize::MAX, 0, usize::MAX, 0];
-        let mut slivers = false;
         for (id, tri) in faces.iter().enumerate() {
             if drawn.is_some_and(|d| !d[id]) || tri.iter().any(|p| p.z < NEAR_M) {
                 continue;
@@ -165,7 +161,6 @@ impl Raster {
             if area.abs() < MIN_AREA {
                 continue;
             }
-            slivers |= area.abs() < 4.0 * MIN_AREA;
             // depth at a pixel: where its ray meets the face's plane (exact, not interpolated)
             let n = (tri[1] - tri[0]).cross(&(tri[2] - tri[0]));
             let nd = n.dot(&tri[0]);
@@ -254,43 +249,6 @@ impl Raster {
         } else {
             [win[0], win[1], win[2], win[3]]
         };
-        self.slivers = slivers;
-    }
-
-    /// This grid as [`Raster::render`] would draw it with intrinsics `k`, taken from the last
-    /// render of `src`, when that is exact: `k` is `src`'s at half the resolution (focal lengths
-    /// and principal point halved, every other pixel of `src`'s, 2w − 1 × 2h − 1 of them) and
-    /// `src` drew no face too thin for this grid. Then every projection and edge-function
-    /// difference here is exactly half `src`'s (a power of two: no rounding changes), the edge
-    /// functions exactly a quarter, each ray the same bits, so the same pixels are inside and
-    /// each depth is the same. Returns false, having done nothing, otherwise.
-    pub fn subsample(&mut self, k: Pinhole, src: &Raster) -> bool {
-        let half = |a: f64, b: f64| a == b * 0.5;
-        let exact = half(k.fx, src.k.fx)
-            && half(k.fy, src.k.fy)
-            && half(k.cx, src.k.cx)
-            && half(k.cy, src.k.cy)
-            && self.k.width > 0
-            && self.k.height > 0
-            && src.k.width == 2 * self.k.width - 1
-            && src.k.height == 2 * self.k.height - 1
-            && !src.slivers;
-        if !exact {
-            return false;
-        }
-        self.begin(k);
-        // pixel x here is 2x there: the ones inside src's window
-        let [x0, x1, y0, y1] = src.window.map(|v| v.div_ceil(2));
-        for y in y0..y1 {
-            let (row, src_row) = (y * self.k.width, 2 * y * src.k.width);
-            for x in x0..x1 {
-                self.depth[row + x] = src.depth[src_row + 2 * x];
-                self.face[row + x] = src.face[src_row + 2 * x];
-            }
-        }
-        self.window = [x0, x1, y0, y1];
-        self.slivers = false;
-        true
     }
 }
 
@@ -298,6 +256,13 @@ impl Raster {
 fn ceil(v: f64) -> i64 {
     let t = v as i64; // towards zero
     t + i64::from((t as f64) < v)
+}
+
+/// The integer nearest to v, halves up (`f64::round` takes them away from zero: the same for
+/// v ≥ 0), for |v| < 2⁶². In integers, like [`ceil`] and [`floor`]: `f64::round` is a libm call
+/// on x86-64's baseline.
+pub(crate) fn nearest(v: f64) -> i64 {
+    floor(v + 0.5)
 }
 
 /// ⌊v⌋ for |v| < 2⁶³.
@@ -393,7 +358,7 @@ mod tests {
     }
 
     #[test]
-    fn rows_as_runs_and_the_half_grid_draw_what_a_per_pixel_test_draws() {
+    fn rows_as_runs_draw_what_a_per_pixel_test_draws() {
         let k = Pinhole {
             fx: 300.0,
             fy: 300.0,
@@ -436,42 +401,15 @@ mod tests {
             }
             faces.push(v);
         }
-        // the grid of half the resolution, from the full one's render, as its own render
-        let kd = k.scaled_to(41, 31);
-        let (mut full, mut sub, mut direct) = (Raster::new(k), Raster::new(kd), Raster::new(kd));
-        for n in [1, 7, 150, faces.len()] {
-            full.render(k, &faces[..n], None);
-            direct.render(kd, &faces[..n], None);
-            assert!(
-                sub.subsample(kd, &full),
-                "{n} faces: half the grid is exact"
-            );
-            assert_eq!(sub.face, direct.face, "{n} faces");
-            assert_eq!(
-                sub.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
-                direct.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
-            );
-            let [x0, x1, y0, y1] = direct.window;
-            let [sx0, sx1, sy0, sy1] = sub.window;
-            assert!(
-                sx0 <= x0 && x1 <= sx1 && sy0 <= y0 && y1 <= sy1,
-                "window covers"
-            );
-        }
-        // another ratio, or a sliver the half grid leaves out: not taken
-        assert!(!sub.subsample(k.scaled_to(40, 31), &full));
-        let sliver = [[
-            Vector3::new(0.0, 0.0, 1.0),
-            Vector3::new(0.1, 0.0, 1.0),
-            Vector3::new(0.2, 2e-16, 1.0),
-        ]];
-        full.render(k, &sliver, None);
-        assert!(!sub.subsample(kd, &full));
-        for n in [1, 7, faces.len()] {
+        // on this grid and on one of half its resolution (the depth map's)
+        for (k, n) in [k, k.scaled_to(41, 31)]
+            .into_iter()
+            .flat_map(|k| [1, 7, faces.len()].map(|n| (k, n)))
+        {
             let mut r = Raster::new(k);
             r.render(k, &faces[..n], None);
             let (depth, face) = per_pixel(k, &faces[..n]);
-            assert_eq!(r.face, face, "{n} faces");
+            assert_eq!(r.face, face, "{n} faces, {}×{}", k.width, k.height);
             assert_eq!(
                 r.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
                 depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>()

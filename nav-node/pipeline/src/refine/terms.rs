@@ -24,7 +24,7 @@ use nalgebra::{Matrix6, Vector3, Vector6};
 use nav_msgs::ImagePlane;
 
 use super::model::Edge;
-use super::raster::{NO_FACE, Pinhole, Raster};
+use super::raster::{NO_FACE, Pinhole, Raster, nearest};
 
 /// (R + G + B) / 3 for every sum of three u8: the same divisions, done once (the edge search
 /// takes four pixels for each of its many grey levels).
@@ -77,6 +77,7 @@ impl<'a> FrameView<'a> {
             .map_or(0.0, |b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
 
+    #[inline(always)]
     fn grey_px(&self, x: usize, y: usize) -> f64 {
         let o = self.rgb.offset as usize + y * self.rgb.stride as usize + x * 3;
         match self.payload.get(o..o + 3) {
@@ -85,7 +86,10 @@ impl<'a> FrameView<'a> {
         }
     }
 
-    /// Grey level (mean of R, G, B) at (x, y), bilinear; `None` outside the image.
+    /// Grey level (mean of R, G, B) at (x, y), bilinear; `None` outside the image. Always
+    /// inlined, like [`Self::grey_px`]: the edge search calls it a dozen times per grey step it
+    /// compares (1.3 % fewer instructions in the refinement, callgrind).
+    #[inline(always)]
     fn grey(&self, x: f64, y: f64) -> Option<f64> {
         let (w, h) = (self.rgb.width as f64, self.rgb.height as f64);
         if !(x >= 0.0 && y >= 0.0 && x <= w - 1.0 && y <= h - 1.0) {
@@ -98,10 +102,24 @@ impl<'a> FrameView<'a> {
             (x0 + 1).min(self.rgb.width as usize - 1),
             (y0 + 1).min(self.rgb.height as usize - 1),
         );
+        Some(self.bilinear(x, y, (x0, y0), (x1, y1)))
+    }
+
+    /// [`Self::grey`] where 0 ≤ x < width − 1 and 0 ≤ y < height − 1 (the caller has checked):
+    /// no bounds to test and no neighbour to clamp, the same value.
+    #[inline(always)]
+    fn grey_inside(&self, x: f64, y: f64) -> f64 {
+        let (x0, y0) = (x as i64 as usize, y as i64 as usize);
+        self.bilinear(x, y, (x0, y0), (x0 + 1, y0 + 1))
+    }
+
+    /// The grey level at (x, y) from the four pixels around it, (x0, y0) the one below-left.
+    #[inline(always)]
+    fn bilinear(&self, x: f64, y: f64, (x0, y0): (usize, usize), (x1, y1): (usize, usize)) -> f64 {
         let (fx, fy) = (x - x0 as i64 as f64, y - y0 as i64 as f64);
         let top = self.grey_px(x0, y0) * (1.0 - fx) + self.grey_px(x1, y0) * fx;
         let bottom = self.grey_px(x0, y1) * (1.0 - fx) + self.grey_px(x1, y1) * fx;
-        Some(top * (1.0 - fy) + bottom * fy)
+        top * (1.0 - fy) + bottom * fy
     }
 }
 
@@ -284,14 +302,9 @@ pub struct ContourSearch {
 /// current pose: `Some(1.0)` along `n`, `Some(-1.0)` against it, when the model is drawn on
 /// one side (by one of the edge's faces) and nothing on the other, i.e. a point of the outer
 /// contour; `None` otherwise (a crease, or a silhouette in front of another part).
-fn background_side(raster: &Raster, e: &Edge, u: (f64, f64), n: (f64, f64)) -> Option<f64> {
+fn background_side(vis: &Visibility<'_>, e: &Edge, u: (f64, f64), n: (f64, f64)) -> Option<f64> {
     const AWAY_PX: f64 = 2.0;
-    let at = |s: f64| {
-        raster.face_at(
-            (u.0 + s * n.0).round() as i64,
-            (u.1 + s * n.1).round() as i64,
-        )
-    };
+    let at = |s: f64| vis.face_at((u.0 + s * n.0, u.1 + s * n.1));
     let ours = |f: u32| f != NO_FACE && (f == e.faces[0] || f == e.faces[1]);
     let (plus, minus) = (at(AWAY_PX), at(-AWAY_PX));
     match (plus == NO_FACE, minus == NO_FACE) {
@@ -358,12 +371,41 @@ fn edge_shows(e: &Edge, front: &[bool]) -> bool {
 /// the one and smooths the other.
 const ALONG_PX: f64 = 1.5;
 
-/// Grey level at offset `off` along the normal `n` from `u`, averaged over three points along
-/// the edge's tangent.
-fn profile(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), off: f64) -> Option<f64> {
+/// The three points whose grey levels make the profile at offset `off` along the normal `n`
+/// from `u`: on the normal, and ±[`ALONG_PX`] along the edge's tangent.
+#[inline(always)]
+fn profile_points(u: (f64, f64), n: (f64, f64), off: f64) -> [(f64, f64); 3] {
     let (x, y) = (u.0 + off * n.0, u.1 + off * n.1);
     let (tx, ty) = (-n.1 * ALONG_PX, n.0 * ALONG_PX);
-    Some((frame.grey(x - tx, y - ty)? + frame.grey(x, y)? + frame.grey(x + tx, y + ty)?) / 3.0)
+    [(x - tx, y - ty), (x, y), (x + tx, y + ty)]
+}
+
+/// Grey level at offset `off` along the normal `n` from `u`, averaged over the three
+/// [`profile_points`].
+fn profile(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), off: f64) -> Option<f64> {
+    let [a, b, c] = profile_points(u, n, off);
+    Some((frame.grey(a.0, a.1)? + frame.grey(b.0, b.1)? + frame.grey(c.0, c.1)?) / 3.0)
+}
+
+/// [`profile`] where [`profiles_inside`] holds for its offset: the same value.
+#[inline(always)]
+fn profile_inside(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), off: f64) -> f64 {
+    let [a, b, c] = profile_points(u, n, off);
+    (frame.grey_inside(a.0, a.1) + frame.grey_inside(b.0, b.1) + frame.grey_inside(c.0, c.1)) / 3.0
+}
+
+/// Whether every point [`profile`] reads for the offsets `lo` … `hi` lies where
+/// [`FrameView::grey_inside`] may read it. Each coordinate of the [`profile_points`] is
+/// monotonic in the offset (a product by a fixed factor, then fixed sums, each rounded
+/// monotonically), so the extreme offsets bound all the others: checking their points is
+/// checking every point.
+fn profiles_inside(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), lo: f64, hi: f64) -> bool {
+    let (w, h) = (frame.rgb.width as f64, frame.rgb.height as f64);
+    [lo, hi].into_iter().all(|off| {
+        profile_points(u, n, off)
+            .into_iter()
+            .all(|(a, b)| a >= 0.0 && b >= 0.0 && a < w - 1.0 && b < h - 1.0)
+    })
 }
 
 /// The sub-pixel offset along the normal of the grey step that best explains the model edge
@@ -373,13 +415,25 @@ fn profile(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), off: f64) -> Opt
 fn search(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), s: &EdgeSearch) -> Option<f64> {
     let half = (s.range_px.ceil() as i64).min(31);
     // grey levels at half-integer offsets −half−½ … half+½, steps between them at −half … half
-    let mut prev = profile(frame, u, n, -half as f64 - 0.5)?;
+    let first = -half as f64 - 0.5;
     let mut steps = [0.0f64; 63];
     let count = (2 * half + 1) as usize;
-    for (k, g) in steps.iter_mut().enumerate().take(count) {
-        let next = profile(frame, u, n, -half as f64 + k as i64 as f64 + 0.5)?;
-        *g = (next - prev).abs();
-        prev = next;
+    let at = |k: usize| -half as f64 + k as i64 as f64 + 0.5;
+    if profiles_inside(frame, u, n, first, at(count - 1)) {
+        // the whole line inside the image (nearly every sample): no lookup can fail
+        let mut prev = profile_inside(frame, u, n, first);
+        for (k, g) in steps.iter_mut().enumerate().take(count) {
+            let next = profile_inside(frame, u, n, at(k));
+            *g = (next - prev).abs();
+            prev = next;
+        }
+    } else {
+        let mut prev = profile(frame, u, n, first)?;
+        for (k, g) in steps.iter_mut().enumerate().take(count) {
+            let next = profile(frame, u, n, at(k))?;
+            *g = (next - prev).abs();
+            prev = next;
+        }
     }
     let spread = (0.5 * s.range_px).max(1.0);
     let mut best: Option<(usize, f64)> = None;
@@ -440,6 +494,39 @@ impl EdgeFinder for GreySearch {
     }
 }
 
+/// Which model face each image point sees: a z-buffer of the model at the current pose, at
+/// the image's resolution or a coarser one (the depth map's), with the scale from image pixels
+/// to its pixels.
+#[derive(Debug, Clone, Copy)]
+pub struct Visibility<'a> {
+    /// The z-buffer.
+    pub raster: &'a Raster,
+    /// Its pixels per image pixel, x and y (1 at the image's resolution, 0.5 at half).
+    pub scale: (f64, f64),
+}
+
+impl Visibility<'_> {
+    /// The face drawn at image point `u` (the nearest pixel of the z-buffer).
+    fn face_at(&self, u: (f64, f64)) -> u32 {
+        self.raster
+            .face_at(nearest(u.0 * self.scale.0), nearest(u.1 * self.scale.1))
+    }
+
+    /// Whether a face for which `ours` holds is drawn within an image pixel of `u` (in the
+    /// z-buffer's pixels covering ±1 image pixel about it).
+    fn near(&self, u: (f64, f64), ours: impl Fn(u32) -> bool) -> bool {
+        let (sx, sy) = self.scale;
+        let (x0, x1) = (nearest((u.0 - 1.0) * sx), nearest((u.0 + 1.0) * sx));
+        let (y0, y1) = (nearest((u.1 - 1.0) * sy), nearest((u.1 + 1.0) * sy));
+        (y0..=y1).any(|y| {
+            (x0..=x1).any(|x| {
+                let f = self.raster.face_at(x, y);
+                f != NO_FACE && ours(f)
+            })
+        })
+    }
+}
+
 /// Most samples taken along one model edge.
 const PER_EDGE: usize = 48;
 
@@ -453,7 +540,7 @@ struct Found {
 }
 
 /// The image term at the pose of the model edges' camera-frame end points `ends` (the same
-/// order as `edges`), with visibility from `raster` (rendered at the image's grid); `finder`
+/// order as `edges`), with visibility from `vis` (rendered at the same pose); `finder`
 /// locates the image edges ([`GreySearch`] in flight).
 ///
 /// The points found along one model edge must agree: a true image edge gives offsets that vary
@@ -463,7 +550,7 @@ struct Found {
 #[allow(clippy::too_many_arguments)]
 pub fn image_term(
     frame: &FrameView<'_>,
-    raster: &Raster,
+    vis: &Visibility<'_>,
     edges: &[Edge],
     ends: &[[Vector3<f64>; 2]],
     front: &[bool],
@@ -499,13 +586,7 @@ pub fn image_term(
             let p = a + (b - a) * s;
             let u = k.project(&p);
             // visible: one of the edge's faces is drawn next to it
-            let (ix, iy) = (u.0.round() as i64, u.1.round() as i64);
-            let seen = (-1..=1).any(|dy| {
-                (-1..=1).any(|dx| {
-                    let f = raster.face_at(ix + dx, iy + dy);
-                    f != NO_FACE && (f == e.faces[0] || f == e.faces[1])
-                })
-            });
+            let seen = vis.near(u, |f| f == e.faces[0] || f == e.faces[1]);
             if !seen {
                 continue;
             }
@@ -514,7 +595,7 @@ pub fn image_term(
                 // silhouettes in front of other parts) would be found in the grey levels, with
                 // the clutter a wide search meets there
                 Some(c) => {
-                    let Some(side) = background_side(raster, e, u, n) else {
+                    let Some(side) = background_side(vis, e, u, n) else {
                         continue;
                     };
                     samples += 1;
@@ -582,4 +663,60 @@ pub(crate) fn depth_pixel_px(frame: &FrameView<'_>) -> f64 {
 fn median(v: &mut [f64]) -> f64 {
     v.sort_unstable_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On a line the check finds inside the image, every checked lookup succeeds and the
+    /// unchecked ones give its bits; random lines, on both sides of the check.
+    #[test]
+    fn a_line_inside_the_image_reads_the_same_grey_levels_unchecked() {
+        let layout = nav_ipc::FrameLayout::new(61, 41, 31, 21).unwrap();
+        let header = layout.header(0, 0, [100.0, 100.0, 30.0, 20.0], 0);
+        let mut payload = vec![0u8; layout.payload_len as usize];
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for b in payload[..header.rgb.stride as usize * 41].iter_mut() {
+            *b = next() as u8;
+        }
+        let frame = FrameView::new(&header, &payload);
+        let (mut inside, mut outside) = (0, 0);
+        for _ in 0..2000 {
+            let u = (
+                (next() % 6100) as f64 / 100.0 - 0.5,
+                (next() % 4100) as f64 / 100.0 - 0.5,
+            );
+            let a = (next() % 6283) as f64 / 1000.0;
+            let n = (a.cos(), a.sin());
+            let half = (next() % 8) as f64;
+            let (lo, hi) = (-half - 0.5, half + 0.5);
+            let offs = (0..=2 * half as usize + 1).map(|k| lo + k as f64);
+            if profiles_inside(&frame, u, n, lo, hi) {
+                inside += 1;
+                for off in offs {
+                    let checked = profile(&frame, u, n, off).expect("inside the image");
+                    assert_eq!(
+                        profile_inside(&frame, u, n, off).to_bits(),
+                        checked.to_bits()
+                    );
+                }
+            } else {
+                outside += 1;
+            }
+        }
+        assert!(
+            inside > 200 && outside > 200,
+            "{inside} inside, {outside} outside"
+        );
+        // the last column is outside the unchecked lookup's domain (it has no right neighbour)
+        let along_x = |x: f64| profiles_inside(&frame, (x, 20.0), (1.0, 0.0), -0.5, 0.5);
+        assert!(!along_x(59.5) && along_x(58.5));
+    }
 }
