@@ -158,8 +158,8 @@
 #define NAV_REFINE_NOT_CONVERGED 6
 
 /**
- * Refinement outcome: the problem is degenerate (the measurements do not fix all six degrees
- * of freedom, or the frame's intrinsics are unusable).
+ * Refinement outcome: the problem is degenerate (the measurements leave two or more of the six
+ * degrees of freedom to the network's prior, or the frame's intrinsics are unusable).
  */
 #define NAV_REFINE_DEGENERATE 7
 

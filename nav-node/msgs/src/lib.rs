@@ -131,8 +131,8 @@ pub const NAV_REFINE_RESIDUALS: u32 = 4;
 pub const NAV_REFINE_CORRECTION: u32 = 5;
 /// Refinement outcome: it did not converge within the iteration limit.
 pub const NAV_REFINE_NOT_CONVERGED: u32 = 6;
-/// Refinement outcome: the problem is degenerate (the measurements do not fix all six degrees
-/// of freedom, or the frame's intrinsics are unusable).
+/// Refinement outcome: the problem is degenerate (the measurements leave two or more of the six
+/// degrees of freedom to the network's prior, or the frame's intrinsics are unusable).
 pub const NAV_REFINE_DEGENERATE: u32 = 7;
 /// Number of slots in [`NodeHealth::refine_failures_by_reason`], indexed by `NAV_REFINE_*`.
 pub const NAV_REFINE_REASON_SLOTS: usize = 8;
