@@ -1287,7 +1287,7 @@ mod tests {
         // view): the other five are
         let (a, b) = (e(0) + e(4), e(0) - e(4));
         assert!(refiner.measures_enough_directions(&measured(&[a, e(1), e(2), e(3), e(5)])));
-        // and the measurement of 10× along it is what the other combination lacked
+        // with `b` measured as well, all six are
         assert!(refiner.measures_enough_directions(&measured(&[a, b, e(1), e(2), e(3), e(5)])));
         // two directions left to the prior (rotation about z and the shift along x): degenerate
         assert!(!refiner.measures_enough_directions(&measured(&[e(0), e(1), e(4), e(5)])));
