@@ -172,9 +172,9 @@ impl Grids {
     /// in the depth map's z-buffer, rendered for the depth term anyway: when the depth grid has
     /// at least half the image's pixels on both axes (2 × 203 ≥ 405 in the shipped geometry,
     /// 2 × 320 ≥ 640 in a common one). Then its pixels per image pixel, x and y; `None` when
-    /// the image needs a z-buffer of its own. Rendering the depth map's grid alone takes a quarter of the pixels and half the
-    /// rows of the image's: a quarter less time in the refinement (the bench's approach,
-    /// `deploy/README.md`).
+    /// the image needs a z-buffer of its own. Rendering the depth map's grid alone takes a
+    /// quarter of the pixels and half the rows of the image's: a quarter less time in the
+    /// refinement (the bench's approach, `deploy/README.md`).
     pub fn visibility_scale(&self) -> Option<(f64, f64)> {
         let ratio =
             |rgb: usize, depth: usize| (depth.max(2) as f64 - 1.0) / (rgb.max(2) as f64 - 1.0);
@@ -202,6 +202,7 @@ impl Refiner {
         let n = model.faces.len();
         let cov = network_covariance(&cfg);
         let prior_info = Vector6::from_fn(|i, _| 1.0 / cov[i][i]);
+        let visibility_scale = grids.visibility_scale();
         Self {
             faces_cam: vec![[Vector3::zeros(); 3]; n],
             normals_cam: vec![Vector3::zeros(); n],
@@ -209,11 +210,11 @@ impl Refiner {
             drawn: vec![true; n],
             ends_cam: vec![[Vector3::zeros(); 2]; model.edges.len()],
             depth_raster: Raster::new(k(grids.depth)),
-            rgb_raster: Raster::new(k(match grids.visibility_scale() {
+            rgb_raster: Raster::new(k(match visibility_scale {
                 Some(_) => (0, 0),
                 None => grids.rgb,
             })),
-            visibility_scale: grids.visibility_scale(),
+            visibility_scale,
             cfg,
             model,
             prior_info,

@@ -408,6 +408,25 @@ fn profiles_inside(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), lo: f64,
     })
 }
 
+/// `steps[k]`: the grey step |g(at(k)) − g(at(k − 1))|, `at(−1)` being `first`; `None` where
+/// `grey` finds no grey level. Generic, so that the lookup is inlined and `Some` of the
+/// unchecked one costs nothing.
+#[inline(always)]
+fn grey_steps(
+    steps: &mut [f64],
+    first: f64,
+    at: impl Fn(usize) -> f64,
+    grey: impl Fn(f64) -> Option<f64>,
+) -> Option<()> {
+    let mut prev = grey(first)?;
+    for (k, g) in steps.iter_mut().enumerate() {
+        let next = grey(at(k))?;
+        *g = (next - prev).abs();
+        prev = next;
+    }
+    Some(())
+}
+
 /// The sub-pixel offset along the normal of the grey step that best explains the model edge
 /// near `u`: local maxima of the step above the contrast threshold, scored by strength and by
 /// closeness (σ half the range), the best refined by a parabola. `None` when no step reaches
@@ -421,19 +440,13 @@ fn search(frame: &FrameView<'_>, u: (f64, f64), n: (f64, f64), s: &EdgeSearch) -
     let at = |k: usize| -half as f64 + k as i64 as f64 + 0.5;
     if profiles_inside(frame, u, n, first, at(count - 1)) {
         // the whole line inside the image (nearly every sample): no lookup can fail
-        let mut prev = profile_inside(frame, u, n, first);
-        for (k, g) in steps.iter_mut().enumerate().take(count) {
-            let next = profile_inside(frame, u, n, at(k));
-            *g = (next - prev).abs();
-            prev = next;
-        }
+        grey_steps(&mut steps[..count], first, at, |off| {
+            Some(profile_inside(frame, u, n, off))
+        })?;
     } else {
-        let mut prev = profile(frame, u, n, first)?;
-        for (k, g) in steps.iter_mut().enumerate().take(count) {
-            let next = profile(frame, u, n, at(k))?;
-            *g = (next - prev).abs();
-            prev = next;
-        }
+        grey_steps(&mut steps[..count], first, at, |off| {
+            profile(frame, u, n, off)
+        })?;
     }
     let spread = (0.5 * s.range_px).max(1.0);
     let mut best: Option<(usize, f64)> = None;
