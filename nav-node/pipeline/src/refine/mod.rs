@@ -236,6 +236,11 @@ impl Refiner {
         }
     }
 
+    /// Whether iteration `it` is one of the depth's first, translation only (both terms on).
+    fn depth_first(&self, it: u32) -> bool {
+        self.cfg.depth_term && self.cfg.image_term && it < DEPTH_FIRST_ITERATIONS
+    }
+
     /// Places the model at (r, t): faces, normals and edge ends in the camera frame.
     fn place(&mut self, r: &Rotation3<f64>, t: &Vector3<f64>) {
         let m = &self.model;
@@ -264,13 +269,13 @@ impl Refiner {
         finder: &mut dyn EdgeFinder,
     ) -> (Normal, TermStats, TermStats) {
         let cfg = self.cfg;
-        let translation_only = cfg.image_term && iteration < DEPTH_FIRST_ITERATIONS;
+        let translation_only = self.depth_first(iteration);
         self.place(r, t);
         let robust = self.robust();
         let mut normal = Normal::zero();
         let mut depth = TermStats::default();
         let mut edges = TermStats::default();
-        // first the depth alone fixes the translation, rotation held by the prior: a depth map
+        // first the depth alone fixes the translation, rotation held where it is: a depth map
         // says little about rotation, and far from it its associations pull rotation astray;
         // then both terms from a good translation, the edge search range shrinking
         let image_iteration = iteration
@@ -557,6 +562,12 @@ impl Refiner {
                 step.fixed_rows::<3>(0).into_owned(),
                 step.fixed_rows::<3>(3).into_owned(),
             );
+            // the depth's first iterations hold the rotation where the start put it: their
+            // rotation rows carry the prior alone, whose step would take a start other than the
+            // network's estimate (a tilted hypothesis, the last refined pose) straight back to it
+            if self.depth_first(it) {
+                w = Vector3::zeros();
+            }
             if w.norm() > MAX_STEP_RAD {
                 w *= MAX_STEP_RAD / w.norm();
             }
@@ -1211,6 +1222,37 @@ mod tests {
         };
         assert_eq!(fit_cost(&failed, 4.0), f64::INFINITY);
         assert!(fit_cost(&one, 4.0).is_finite());
+    }
+
+    #[test]
+    fn the_depth_first_iterations_keep_a_start_s_rotation_and_not_the_prior_s() {
+        // a start other than the prior (a tilted hypothesis, the last refined pose) 2° from the
+        // truth, the prior 8° off the other way: the depth's first iterations move translation
+        // only; they must not carry the rotation 3° an iteration back to the prior
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (h, b) = frame(&model, &r, &t, true, true);
+        let mut c = cfg(true, true);
+        (c.prior_sigma_rot_deg, c.prior_sigma_t_m) = ([5.0; 3], [0.05; 3]);
+        let prior = (so3::exp(&(Vector3::x() * 8f64.to_radians())) * r, t);
+        let start = (so3::exp(&(Vector3::x() * -2f64.to_radians())) * r, t);
+        let mut refiner = Refiner::new(c, model, GRIDS);
+        let held = refiner.run(
+            &view(&h, &b),
+            prior,
+            start,
+            &mut GreySearch,
+            DEPTH_FIRST_ITERATIONS,
+        );
+        assert_eq!(held.iterations, DEPTH_FIRST_ITERATIONS, "{held:?}");
+        assert_eq!(held.r, start.0, "{held:?}");
+        // and from there the whole refinement converges to the truth, not to the prior
+        let out = refiner.run(&view(&h, &b), prior, start, &mut GreySearch, u32::MAX);
+        assert_eq!(out.status, NAV_REFINE_OK, "{out:?}");
+        assert!(
+            so3::angle_between(&out.r, &r).to_degrees() < 0.05,
+            "{out:?}"
+        );
     }
 
     #[test]
