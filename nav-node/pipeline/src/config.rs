@@ -300,7 +300,7 @@ impl Default for RefineConfig {
             max_iterations: 13,
             depth_sigma_per_m2: 0.005,
             edge_sigma_px: 1.0,
-            edge_search_px: 5.0,
+            edge_search_px: 3.0,
             edge_step_px: 3.0,
             contour_iterations: 3,
             contour_search_px: 16.0,
