@@ -104,7 +104,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     let r = &cfg.refine;
     if r.enabled {
         outln!(
-            "refine     on: {}{}{}; {} iterations at most{}; depth σ {} m·z², edges σ {} px searched ±{} px every {} px; \
+            "refine     on: {}{}{}; {} iterations at most{}; depth σ {} m·z², edges σ {} px ({} px at creases) searched ±{} px every {} px; \
              fit gate ≥ {} depth / ≥ {} edge inliers, RMS ≤ {}σ, correction ≤ {}° / {} m; network prior σ {:?}° {:?} m; \
              covariance × {} + floor {}° / {} m",
             if r.depth_term { "depth" } else { "" },
@@ -146,6 +146,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
             ),
             r.depth_sigma_per_m2,
             r.edge_sigma_px,
+            r.crease_sigma_px,
             r.edge_search_px,
             r.edge_step_px,
             r.min_depth_inliers,

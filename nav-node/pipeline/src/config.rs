@@ -153,6 +153,10 @@ pub struct RefineConfig {
     pub depth_sigma_per_m2: f64,
     /// Noise of an image edge's position along its normal, px.
     pub edge_sigma_px: f64,
+    /// The same at a crease (an edge between two faces in view, not on the silhouette), px:
+    /// there a face's texture or a part's shading can give a grey step a little off the edge,
+    /// which the silhouette, against the background, has not.
+    pub crease_sigma_px: f64,
     /// Distance searched for an image edge either side of a model edge, px (first iteration;
     /// it halves each iteration down to a third of itself).
     pub edge_search_px: f64,
@@ -243,6 +247,7 @@ impl RefineConfig {
         for (key, v) in [
             ("refine.depth_sigma_per_m2", self.depth_sigma_per_m2),
             ("refine.edge_sigma_px", self.edge_sigma_px),
+            ("refine.crease_sigma_px", self.crease_sigma_px),
             ("refine.edge_search_px", self.edge_search_px),
             ("refine.edge_step_px", self.edge_step_px),
             ("refine.contour_search_px", self.contour_search_px),
@@ -300,6 +305,7 @@ impl Default for RefineConfig {
             max_iterations: 13,
             depth_sigma_per_m2: 0.005,
             edge_sigma_px: 1.0,
+            crease_sigma_px: 2.0,
             edge_search_px: 3.0,
             edge_step_px: 3.0,
             contour_iterations: 3,
@@ -317,8 +323,8 @@ impl Default for RefineConfig {
             max_rms_sigmas: 2.5,
             max_correction_deg: 12.0,
             max_correction_m: 0.12,
-            covariance_scale: 2.5,
-            covariance_floor_rot_deg: 0.25,
+            covariance_scale: 1.0,
+            covariance_floor_rot_deg: 0.2,
             covariance_floor_t_m: 0.0005,
         }
     }

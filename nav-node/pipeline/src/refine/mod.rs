@@ -388,6 +388,7 @@ impl Refiner {
             step_px: self.cfg.edge_step_px,
             min_contrast: self.cfg.edge_min_contrast_dn,
             sigma_px: self.cfg.edge_sigma_px,
+            crease_sigma_px: self.cfg.crease_sigma_px,
             max_samples: MAX_EDGE_SAMPLES,
             contour,
         }
@@ -992,6 +993,64 @@ mod tests {
         }
     }
 
+    /// [`ExactEdges`], but the creases (both faces in view at the truth) are found `shift_px`
+    /// off along the search line, as a texture line or a shading step beside them would be.
+    struct ShiftedCreases {
+        exact: ExactEdges,
+        normals: Vec<Vector3<f64>>,
+        shift_px: f64,
+    }
+
+    impl EdgeFinder for ShiftedCreases {
+        fn find(
+            &mut self,
+            frame: &FrameView<'_>,
+            edge: usize,
+            u: (f64, f64),
+            n: (f64, f64),
+            s: &terms::EdgeSearch,
+        ) -> Option<f64> {
+            let (r, t) = (self.exact.r, self.exact.t);
+            let e = &self.exact.edges[edge];
+            let at = r * e.a + t;
+            let front = |f: u32| (r * self.normals[f as usize]).dot(&at) < 0.0;
+            let crease = e.faces[1] != u32::MAX && front(e.faces[0]) && front(e.faces[1]);
+            let off = self.exact.find(frame, edge, u, n, s)?;
+            Some(if crease { off + self.shift_px } else { off })
+        }
+    }
+
+    #[test]
+    fn creases_found_off_their_edge_pull_the_pose_less_with_their_wider_sigma() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (h, b) = frame(&model, &r, &t, true, true);
+        let error_deg = |crease_sigma_px: f64| {
+            let mut c = cfg(true, true);
+            c.crease_sigma_px = crease_sigma_px;
+            let mut finder = ShiftedCreases {
+                exact: ExactEdges {
+                    edges: model.edges.clone(),
+                    r,
+                    t,
+                },
+                normals: model.normals.clone(),
+                shift_px: 1.5,
+            };
+            let mut refiner = Refiner::new(c, model.clone(), GRIDS);
+            let (r0, t0) = perturbed(&r, &t, 1.0, 0.005);
+            let out = refiner.refine_with(&view(&h, &b), r0, t0, &mut finder);
+            assert_eq!(out.status, NAV_REFINE_OK, "{crease_sigma_px} px: {out:?}");
+            so3::angle_between(&out.r, &r).to_degrees()
+        };
+        // creases as sure as silhouettes: the shifted ones pull the pose off
+        let same = error_deg(1.0);
+        assert!(same > 0.05, "{same}°");
+        // the shipped default, twice the silhouettes' σ: the silhouettes hold it closer
+        let wider = error_deg(RefineConfig::default().crease_sigma_px);
+        assert!(wider < 0.7 * same, "{wider}° against {same}°");
+    }
+
     #[test]
     fn the_image_term_alone_recovers_a_known_motion_exactly_from_exact_edges() {
         let model = cuboid(0.07, 0.05, 0.04);
@@ -1000,7 +1059,7 @@ mod tests {
         let (h, b) = frame(&model, &r, &t, true, false);
         let mut c = cfg(false, true);
         // exact edges: a σ near zero makes them, not the prior, decide; plain least squares
-        c.edge_sigma_px = 1e-6;
+        (c.edge_sigma_px, c.crease_sigma_px) = (1e-6, 1e-6);
         (c.huber_sigmas, c.outlier_sigmas) = (1e12, 1e12);
         let mut finder = ExactEdges {
             edges: model.edges.clone(),
@@ -1122,7 +1181,7 @@ mod tests {
         let (r, t) = truth();
         let (h, b) = frame(&model, &r, &t, true, false);
         let mut c = cfg(false, true);
-        c.edge_sigma_px = 0.3;
+        (c.edge_sigma_px, c.crease_sigma_px) = (0.3, 0.3);
         let mut refiner = Refiner::new(c, model, GRIDS);
         let (r0, _) = perturbed(&r, &t, 1.0, 0.0);
         let out = refiner.refine(&view(&h, &b), r0, t);

@@ -284,6 +284,8 @@ pub struct EdgeSearch {
     pub min_contrast: f64,
     /// σ of an edge position, px.
     pub sigma_px: f64,
+    /// σ of an edge position at a crease (both of the edge's faces in view), px.
+    pub crease_sigma_px: f64,
     /// Most samples per iteration.
     pub max_samples: usize,
     /// Where set, the target's outer contour alone is located, in the depth map's valid
@@ -618,9 +620,19 @@ pub fn image_term(
                 }
                 None => {
                     samples += 1;
+                    // a crease, both faces in view: the faces' texture and shading beside it
+                    // make its grey step less sure than a silhouette's against the background
+                    let crease = e.faces[1] != u32::MAX
+                        && front[e.faces[0] as usize]
+                        && front[e.faces[1] as usize];
+                    let sigma = if crease {
+                        search_cfg.crease_sigma_px
+                    } else {
+                        search_cfg.sigma_px
+                    };
                     finder
                         .find(frame, index, u, n, search_cfg)
-                        .map(|off| (off, search_cfg.sigma_px))
+                        .map(|off| (off, sigma))
                 }
             };
             if let Some((off, sigma)) = hit {
