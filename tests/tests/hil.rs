@@ -41,16 +41,17 @@ fn metrics(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
 
-/// With refinement the committed flight model reaches 1.43° and e_t 0.0011 on this short held-out
-/// run (seed 41, 40 frames, the far start of the approach: 97.5 % of the poses refined; the run
-/// is deterministic; 1.81° / 0.0041 and 45 % before a direction of the pose could be left to
-/// the prior, 2.04° / 0.0053 and 32.5 % before the refinement's limit cycles converged); the
+/// With refinement the committed flight model reaches 1.04° and e_t 0.0006 on this short held-out
+/// run (seed 41, 40 frames, the far start of the approach: every pose refined; the run is
+/// deterministic; 1.43° / 0.0011 and 97.5 % before the start's rotation was held through the
+/// depth's first iterations, the edge search narrowed and creases given twice the silhouettes'
+/// σ, 1.81° / 0.0041 and 45 % before a direction of the pose could be left to the prior); the
 /// network alone 2.55° / 0.0100. The bounds leave room for float differences between CPUs, not
 /// for a regression of the chain: losing the refinement fails the e_q, e_t and refined bounds,
 /// an untrained model scores above 15°.
-const E_Q_MEAN_DEG_MAX: f64 = 2.2;
-const E_T_MEAN_MAX: f64 = 0.003;
-const REFINED_FRACTION_MIN: f64 = 0.7;
+const E_Q_MEAN_DEG_MAX: f64 = 1.8;
+const E_T_MEAN_MAX: f64 = 0.002;
+const REFINED_FRACTION_MIN: f64 = 0.85;
 
 #[test]
 fn a_short_hil_run_writes_its_evidence_and_meets_the_scenarios_accuracy() {
