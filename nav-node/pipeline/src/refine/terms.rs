@@ -15,6 +15,10 @@
 //!   texture behind the target, the finish patterns on its faces) that a distance transform
 //!   would attract. Visible model edges are the silhouette (a front face beside a back face or
 //!   a border) and creases between two front faces; visibility is checked in the z-buffer.
+//!   A finish line parallel to a crease, or a shading step beside it, is not told apart by its
+//!   direction: creases are weighted with their own, wider σ (`crease_sigma_px`, twice the
+//!   silhouettes' in the shipped configs), which a silhouette against the background does not
+//!   need.
 //! - Outer contour in the depth map (the coarse stage of a far start, [`ContourSearch`]): the
 //!   same samples and Jacobian, for the model edges with the background on one side only; the
 //!   image edge is where the depth map's last valid pixel along the normal gives way to the
