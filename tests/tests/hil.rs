@@ -41,14 +41,14 @@ fn metrics(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
 
-/// With refinement the committed flight model reaches 1.04° and e_t 0.0006 on this short held-out
+/// With refinement the committed flight model reaches 1.05° and e_t 0.0006 on this short held-out
 /// run (seed 41, 40 frames, the far start of the approach: every pose refined; the run is
-/// deterministic; 1.43° / 0.0011 and 97.5 % before the start's rotation was held through the
-/// depth's first iterations, the edge search narrowed and creases given twice the silhouettes'
-/// σ, 1.81° / 0.0041 and 45 % before a direction of the pose could be left to the prior); the
-/// network alone 2.55° / 0.0100. The bounds leave room for float differences between CPUs, not
-/// for a regression of the chain: losing the refinement fails the e_q, e_t and refined bounds,
-/// an untrained model scores above 15°.
+/// deterministic). It was 1.43° / 0.0011 and 97.5 % before the start's rotation was held through
+/// the depth's first iterations, the edge search narrowed, creases given twice the silhouettes'
+/// σ and the prior remeasured; 1.81° / 0.0041 and 45 % before a direction of the pose could be
+/// left to the prior; the network alone 2.55° / 0.0100. The bounds leave room for float
+/// differences between CPUs, not for a regression of the chain: losing the refinement fails the
+/// e_q, e_t and refined bounds, an untrained model scores above 15°.
 const E_Q_MEAN_DEG_MAX: f64 = 1.8;
 const E_T_MEAN_MAX: f64 = 0.002;
 const REFINED_FRACTION_MIN: f64 = 0.85;
