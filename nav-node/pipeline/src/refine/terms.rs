@@ -360,15 +360,26 @@ fn contour_search(
     Some(last + 0.5 * STEP_PX)
 }
 
-/// Whether the model edge is seen in the image at this pose: silhouette or visible crease.
-fn edge_shows(e: &Edge, front: &[bool]) -> bool {
+/// How a model edge is seen in the image at this pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Seen {
+    /// Not at all: both faces turned away, or two front faces meeting smoothly.
+    No,
+    /// On the silhouette: a front face beside a back face, or a front face's border.
+    Silhouette,
+    /// A crease between two front faces.
+    Crease,
+}
+
+/// How the model edge is seen in the image at this pose ([`Seen`]).
+fn edge_shows(e: &Edge, front: &[bool]) -> Seen {
     let f0 = front[e.faces[0] as usize];
-    match e.faces[1] {
-        u32::MAX => f0,
-        f1 => {
-            let f1 = front[f1 as usize];
-            (f0 != f1) || (f0 && f1 && e.crease)
-        }
+    let f1 = (e.faces[1] != u32::MAX).then(|| front[e.faces[1] as usize]);
+    match (f0, f1) {
+        (true, None) => Seen::Silhouette,
+        (f0, Some(f1)) if f0 != f1 => Seen::Silhouette,
+        (true, Some(true)) if e.crease => Seen::Crease,
+        _ => Seen::No,
     }
 }
 
@@ -585,9 +596,16 @@ pub fn image_term(
     let mut found = [Found::default(); PER_EDGE];
     let mut offs = [0.0f64; PER_EDGE];
     for (index, (e, [a, b])) in edges.iter().zip(ends).enumerate() {
-        if a.z < 0.05 || b.z < 0.05 || !edge_shows(e, front) {
+        let seen = edge_shows(e, front);
+        if a.z < 0.05 || b.z < 0.05 || seen == Seen::No {
             continue;
         }
+        // a crease's grey step is less sure than a silhouette's against the background: the
+        // faces' texture and shading beside it
+        let edge_sigma = match seen {
+            Seen::Crease => search_cfg.crease_sigma_px,
+            _ => search_cfg.sigma_px,
+        };
         let (pa, pb) = (k.project(a), k.project(b));
         let (dx, dy) = (pb.0 - pa.0, pb.1 - pa.1);
         let len = (dx * dx + dy * dy).sqrt();
@@ -624,19 +642,9 @@ pub fn image_term(
                 }
                 None => {
                     samples += 1;
-                    // a crease, both faces in view: the faces' texture and shading beside it
-                    // make its grey step less sure than a silhouette's against the background
-                    let crease = e.faces[1] != u32::MAX
-                        && front[e.faces[0] as usize]
-                        && front[e.faces[1] as usize];
-                    let sigma = if crease {
-                        search_cfg.crease_sigma_px
-                    } else {
-                        search_cfg.sigma_px
-                    };
                     finder
                         .find(frame, index, u, n, search_cfg)
-                        .map(|off| (off, sigma))
+                        .map(|off| (off, edge_sigma))
                 }
             };
             if let Some((off, sigma)) = hit {
