@@ -40,11 +40,22 @@ pub struct Edge {
     pub a: Vector3<f64>,
     /// Second end point.
     pub b: Vector3<f64>,
-    /// The faces sharing the edge.
+    /// The faces sharing the edge: on one side of a double-sided sheet, where it is one.
     pub faces: [u32; 2],
+    /// On a double-sided sheet (each face drawn again, reversed, on the same vertices: the dish
+    /// of the built-in mock-up), those reversed faces, in the order of `faces`; `u32::MAX`
+    /// elsewhere. The sheet's other side shows the same edge.
+    pub backs: [u32; 2],
     /// The faces meet at more than the crease angle (or it is a border): an edge in the image
     /// wherever it is seen, not only on the silhouette.
     pub crease: bool,
+}
+
+impl Edge {
+    /// Whether face `f` is one of the edge's, on either side of a double-sided sheet.
+    pub fn has_face(&self, f: u32) -> bool {
+        self.faces.contains(&f) || (f != u32::MAX && self.backs.contains(&f))
+    }
 }
 
 /// The target mesh, target frame R (DESIGN §4), metres.
@@ -150,9 +161,9 @@ fn edges(
         let n = ids.len() as u32;
         *ids.entry(key(p)).or_insert(n)
     };
-    // edge (lower id, higher id) → its end points, faces in the order they come, and the sum of
-    // their directions along it (+1 lower → higher, −1 back)
-    type Sides = (Vector3<f64>, Vector3<f64>, Vec<u32>, i64);
+    // edge (lower id, higher id) → its end points, faces in the order they come with their
+    // directions along it (+1 lower → higher, −1 back), and the sum of those
+    type Sides = (Vector3<f64>, Vector3<f64>, Vec<(u32, i64)>, i64);
     let mut by_key: BTreeMap<(u32, u32), Sides> = BTreeMap::new();
     for (f, tri) in faces.iter().enumerate() {
         for k in 0..3 {
@@ -166,7 +177,7 @@ fn edges(
             let side = by_key
                 .entry((lo, hi))
                 .or_insert_with(|| (a, b, Vec::new(), 0));
-            side.2.push(f as u32);
+            side.2.push((f as u32, dir));
             side.3 += dir;
         }
     }
@@ -180,8 +191,8 @@ fn edges(
         f
     }
     for (_, _, fs, _) in by_key.values() {
-        let a = find(&mut root, fs[0] as usize);
-        for f in &fs[1..] {
+        let a = find(&mut root, fs[0].0 as usize);
+        for (f, _) in &fs[1..] {
             let b = find(&mut root, *f as usize);
             root[b] = a;
         }
@@ -189,7 +200,7 @@ fn edges(
     let mut open = vec![false; faces.len()];
     for (_, _, fs, dir) in by_key.values() {
         if fs.len() < 2 || *dir != 0 {
-            let r = find(&mut root, fs[0] as usize);
+            let r = find(&mut root, fs[0].0 as usize);
             open[r] = true;
         }
     }
@@ -212,8 +223,18 @@ fn edges(
     let edges = by_key
         .into_values()
         .map(|(a, b, fs, _)| {
-            let f0 = fs[0];
-            let f1 = fs.get(1).copied().unwrap_or(u32::MAX);
+            if let Some((faces, backs)) = sheet_sides(&fs, faces, normals) {
+                let [f0, f1] = faces.map(|f| f as usize);
+                return Edge {
+                    a,
+                    b,
+                    faces,
+                    backs,
+                    crease: normals[f0].dot(&normals[f1]) < crease_cos,
+                };
+            }
+            let f0 = fs[0].0;
+            let f1 = fs.get(1).map_or(u32::MAX, |f| f.0);
             let crease = f1 == u32::MAX
                 || normals[f0 as usize].dot(&normals[f1 as usize]) < crease_cos
                 || fs.len() > 2;
@@ -221,12 +242,65 @@ fn edges(
                 a,
                 b,
                 faces: [f0, f1],
+                backs: [u32::MAX; 2],
                 crease,
             }
         })
         .collect();
     (edges, closed)
 }
+
+/// For an edge inside a double-sided sheet, four faces (with their directions along it): two
+/// faces A, B that meet there on one side, and their reversed copies A′, B′ on the same
+/// vertices. Returns ([A, B], [A′, B′]); `None` for any other edge. Treated as any other edge
+/// with more than two faces, such an edge was a crease wherever seen, and as its first two
+/// faces are A and A′, one of them always in front, a silhouette: every edge inside the dish
+/// was searched for in the image, where its smooth surface shows none.
+fn sheet_sides(
+    fs: &[(u32, i64)],
+    faces: &[[Vector3<f64>; 3]],
+    normals: &[Vector3<f64>],
+) -> Option<([u32; 2], [u32; 2])> {
+    if fs.len() != 4 {
+        return None;
+    }
+    let same_vertices = |f: u32, g: u32| {
+        let (f, g) = (&faces[f as usize], &faces[g as usize]);
+        f.iter().all(|p| g.iter().any(|q| key(p) == key(q)))
+    };
+    let reversed = |f: u32, g: u32| {
+        same_vertices(f, g) && normals[f as usize].dot(&normals[g as usize]) < -0.999
+    };
+    let a = fs[0];
+    let back_of = |f: (u32, i64)| {
+        fs.iter()
+            .copied()
+            .filter(|g| g.0 != f.0 && reversed(f.0, g.0))
+            .exactly_one()
+    };
+    let a_back = back_of(a)?;
+    // the face beside A on its side runs along the edge the other way, as A′ does
+    let b = fs
+        .iter()
+        .copied()
+        .filter(|g| g.0 != a.0 && g.0 != a_back.0 && g.1 == -a.1)
+        .exactly_one()?;
+    let b_back = back_of(b)?;
+    if b_back.0 == a.0 || b_back.0 == a_back.0 {
+        return None;
+    }
+    Some(([a.0, b.0], [a_back.0, b_back.0]))
+}
+
+/// The one item of an iterator, `None` for none or several.
+trait ExactlyOne: Iterator + Sized {
+    fn exactly_one(mut self) -> Option<Self::Item> {
+        let first = self.next()?;
+        self.next().is_none().then_some(first)
+    }
+}
+
+impl<I: Iterator> ExactlyOne for I {}
 
 #[derive(Clone, Copy)]
 enum Scalar {
@@ -554,5 +628,48 @@ pub(crate) mod tests {
                 .unwrap_err()
                 .contains("body ends")
         );
+        // the same triangle double-sided: two faces on each edge, a front and its back
+        let m = TargetModel::from_mesh(&v, &[[0, 1, 2], [0, 2, 1]], 20.0).unwrap();
+        assert!(
+            m.edges
+                .iter()
+                .all(|e| e.faces == [0, 1] && e.backs == [u32::MAX; 2])
+        );
+    }
+
+    /// Inside a double-sided sheet each edge has four faces: it is told as the two faces of one
+    /// side and their reversed copies, a crease by the angle between the two; four faces that
+    /// are not such a sheet stay a crease.
+    #[test]
+    fn an_edge_inside_a_double_sided_sheet_has_one_side_s_faces_and_their_backs() {
+        let v = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(1.0, 1.0, 0.0),
+            Vector3::new(0.0, 1.0, 0.0),
+            Vector3::new(0.5, 0.5, 1.0),
+        ];
+        let sheet = [[0, 1, 2], [0, 2, 1], [0, 2, 3], [0, 3, 2]];
+        let m = TargetModel::from_mesh(&v, &sheet, 20.0).unwrap();
+        let inner = |m: &TargetModel| {
+            *m.edges
+                .iter()
+                .find(|e| (e.a - e.b).norm() > 1.2)
+                .expect("the diagonal")
+        };
+        let e = inner(&m);
+        assert!(!e.crease, "{e:?}");
+        // faces 0 and 2 are the front side (+z), 1 and 3 their backs
+        assert_eq!((e.faces, e.backs), ([0, 2], [1, 3]), "{e:?}");
+        assert!((0..4).all(|f| e.has_face(f)) && !e.has_face(4));
+        // the same four faces in another order pair the same way
+        let m =
+            TargetModel::from_mesh(&v, &[sheet[1], sheet[3], sheet[0], sheet[2]], 20.0).unwrap();
+        let e = inner(&m);
+        assert_eq!((e.faces, e.backs), ([0, 1], [2, 3]), "{e:?}");
+        // the sheet's one side and a double-sided fin on the diagonal: not a sheet
+        let fins = [[0, 1, 2], [0, 2, 3], [0, 4, 2], [2, 4, 0]];
+        let e = inner(&TargetModel::from_mesh(&v, &fins, 20.0).unwrap());
+        assert!(e.crease && e.backs == [u32::MAX; 2], "{e:?}");
     }
 }

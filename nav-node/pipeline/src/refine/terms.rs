@@ -311,7 +311,7 @@ pub struct ContourSearch {
 fn background_side(vis: &Visibility<'_>, e: &Edge, u: (f64, f64), n: (f64, f64)) -> Option<f64> {
     const AWAY_PX: f64 = 2.0;
     let at = |s: f64| vis.face_at((u.0 + s * n.0, u.1 + s * n.1));
-    let ours = |f: u32| f != NO_FACE && (f == e.faces[0] || f == e.faces[1]);
+    let ours = |f: u32| f != NO_FACE && e.has_face(f);
     let (plus, minus) = (at(AWAY_PX), at(-AWAY_PX));
     match (plus == NO_FACE, minus == NO_FACE) {
         (true, false) if ours(minus) => Some(1.0),
@@ -375,6 +375,11 @@ enum Seen {
 fn edge_shows(e: &Edge, front: &[bool]) -> Seen {
     let f0 = front[e.faces[0] as usize];
     let f1 = (e.faces[1] != u32::MAX).then(|| front[e.faces[1] as usize]);
+    // a double-sided sheet seen from its other side: the reversed faces are in front
+    let (f0, f1) = match (f0, f1) {
+        (false, Some(false)) if e.backs[0] != u32::MAX => (true, Some(true)),
+        other => other,
+    };
     match (f0, f1) {
         (true, None) => Seen::Silhouette,
         (f0, Some(f1)) if f0 != f1 => Seen::Silhouette,
@@ -623,7 +628,7 @@ pub fn image_term(
             let p = a + (b - a) * s;
             let u = k.project(&p);
             // visible: one of the edge's faces is drawn next to it
-            let seen = vis.near(u, |f| f == e.faces[0] || f == e.faces[1]);
+            let seen = vis.near(u, |f| e.has_face(f));
             if !seen {
                 continue;
             }
@@ -755,5 +760,48 @@ mod tests {
         // the last column is outside the unchecked lookup's domain (it has no right neighbour)
         let along_x = |x: f64| profiles_inside(&frame, (x, 20.0), (1.0, 0.0), -0.5, 0.5);
         assert!(!along_x(59.5) && along_x(58.5));
+    }
+
+    /// A double-sided sheet (each triangle drawn again reversed, as the mock-up's dish is): its
+    /// edges show as they would on a sheet seen from either side, a flat one's inner edge not
+    /// at all (it showed as a silhouette, as the sheet's front and back faces were its two
+    /// faces), its border as a silhouette, a fold beyond the crease angle as a crease.
+    #[test]
+    fn a_double_sided_sheet_shows_its_border_and_its_folds_only_from_either_side() {
+        use super::super::model::TargetModel;
+        // a square of two triangles, flat (z = 0) or folded along its diagonal (z = 1 at two
+        // opposite corners: the halves meet at about 110°)
+        for fold in [0.0, 1.0] {
+            let v = [
+                Vector3::new(0.0, 0.0, 0.0),
+                Vector3::new(1.0, 0.0, fold),
+                Vector3::new(1.0, 1.0, 0.0),
+                Vector3::new(0.0, 1.0, fold),
+            ];
+            let tris = [[0, 1, 2], [0, 2, 3], [0, 2, 1], [0, 3, 2]];
+            let m = TargetModel::from_mesh(&v, &tris, 25.0).unwrap();
+            assert_eq!(m.edges.len(), 5);
+            for eye in [Vector3::new(0.3, 0.6, 5.0), Vector3::new(0.6, 0.3, -5.0)] {
+                let front: Vec<bool> = m
+                    .faces
+                    .iter()
+                    .zip(&m.normals)
+                    .map(|(f, n)| n.dot(&(f[0] - eye)) < 0.0)
+                    .collect();
+                for e in &m.edges {
+                    let diagonal = (e.a - e.b).xy().norm() > 1.2;
+                    let expected = match (diagonal, fold > 0.0) {
+                        (false, _) => Seen::Silhouette,
+                        (true, false) => Seen::No,
+                        (true, true) => Seen::Crease,
+                    };
+                    assert_eq!(
+                        edge_shows(e, &front),
+                        expected,
+                        "fold {fold} eye {eye} {e:?}"
+                    );
+                }
+            }
+        }
     }
 }
