@@ -552,7 +552,8 @@ impl Refiner {
         while it < (self.cfg.max_iterations + self.coarse_iterations()).min(limit) {
             last = self.linearise(frame, &r, &t, (&r0, &t0), it, finder);
             out.iterations = it + 1;
-            let Some(chol) = last.0.h.cholesky() else {
+            let h = last.0.h();
+            let Some(chol) = h.cholesky() else {
                 return out;
             };
             let step = -chol.solve(&last.0.g);
@@ -580,7 +581,7 @@ impl Refiner {
             // converged only once every term is in, the grey levels locating every edge
             let all_terms = !(self.cfg.image_term && self.cfg.depth_term)
                 || it >= DEPTH_FIRST_ITERATIONS + self.coarse_iterations();
-            let chi2 = (step.transpose() * last.0.h * step)[(0, 0)];
+            let chi2 = (step.transpose() * h * step)[(0, 0)];
             out.last_step_chi2 = chi2;
             if all_terms && chi2 < CONVERGED_CHI2 {
                 converged = true;
@@ -594,7 +595,7 @@ impl Refiner {
             let applied = Vector6::new(w.x, w.y, w.z, v.x, v.y, v.z);
             if let Some(p) = previous.filter(|_| all_terms) {
                 let two: Vector6<f64> = applied + p;
-                if (two.transpose() * last.0.h * two)[(0, 0)] < CONVERGED_CHI2 {
+                if (two.transpose() * h * two)[(0, 0)] < CONVERGED_CHI2 {
                     r = so3::exp(&(-0.5 * w)) * r;
                     t -= 0.5 * v;
                     converged = true;
@@ -608,12 +609,13 @@ impl Refiner {
         out.coarse = self.coarse;
         (out.r, out.t) = (r, t);
         (out.depth, out.edges) = (depth, edges);
-        if !self.measures_enough_directions(&normal.h) {
+        let h = normal.h();
+        if !self.measures_enough_directions(&h) {
             return out;
         }
         out.status = self.fit_gate(&depth, &edges, converged, (&r, &t), (&r0, &t0));
         if out.status == NAV_REFINE_OK {
-            let Some(cov) = normal.h.try_inverse() else {
+            let Some(cov) = h.try_inverse() else {
                 out.status = NAV_REFINE_DEGENERATE;
                 return out;
             };
@@ -662,8 +664,10 @@ impl Refiner {
         let (mut model, mut nm) = (Vector3::zeros(), 0usize);
         let (mut data, mut nd) = (Vector3::zeros(), 0usize);
         for y in sy0..sy1 {
+            // `Pinhole::ray`, its y once a row and its x from the render's table (the same bits)
+            let ray_y = (y as f64 - kd.cy) / kd.fy;
             for x in sx0..sx1 {
-                let ray = kd.ray(x as f64, y as f64);
+                let ray = Vector3::new(self.depth_raster.ray_x(x), ray_y, 1.0);
                 let zm = self.depth_raster.depth_at(x, y) as f64;
                 if zm.is_finite() {
                     model += ray * zm;

@@ -153,8 +153,8 @@ impl Robust {
 /// The normal equations H δ = −g and the robust cost.
 #[derive(Debug, Clone, Copy)]
 pub struct Normal {
-    /// JᵀWJ.
-    pub h: Matrix6<f64>,
+    /// JᵀWJ, its upper triangle row by row (H is symmetric: [`Normal::h`] gives it whole).
+    upper: [f64; 21],
     /// JᵀWr.
     pub g: Vector6<f64>,
 }
@@ -163,16 +163,14 @@ impl Normal {
     /// Empty.
     pub fn zero() -> Self {
         Self {
-            h: Matrix6::zeros(),
+            upper: [0.0; 21],
             g: Vector6::zeros(),
         }
     }
 
     /// Adds another term's normal equations.
     pub fn merge(&mut self, other: &Normal) {
-        // element by element: the `+=` of nalgebra's matrices here would change how `add`'s,
-        // on the per-residual path, is compiled (3 % more instructions, callgrind)
-        for (a, b) in self.h.iter_mut().zip(other.h.iter()) {
+        for (a, b) in self.upper.iter_mut().zip(&other.upper) {
             *a += b;
         }
         for (a, b) in self.g.iter_mut().zip(other.g.iter()) {
@@ -181,9 +179,33 @@ impl Normal {
     }
 
     /// Adds residual `r` with Jacobian `j` and weight `w` (1/σ² times the robust weight).
+    /// Each entry is (jᵢ·jₖ)·w, the operations of the whole outer product `j jᵀ w`, for the
+    /// 21 entries on and above the diagonal only: the ones below are the same products (the
+    /// same bits), so H is the same matrix for 63 operations a residual instead of 108.
+    #[inline]
     pub fn add(&mut self, j: &Vector6<f64>, r: f64, w: f64) {
-        self.h += j * j.transpose() * w;
+        let mut k = 0;
+        for a in 0..6 {
+            for b in a..6 {
+                self.upper[k] += j[a] * j[b] * w;
+                k += 1;
+            }
+        }
         self.g += j * (r * w);
+    }
+
+    /// JᵀWJ.
+    pub fn h(&self) -> Matrix6<f64> {
+        let mut h = Matrix6::zeros();
+        let mut k = 0;
+        for a in 0..6 {
+            for b in a..6 {
+                h[(a, b)] = self.upper[k];
+                h[(b, a)] = self.upper[k];
+                k += 1;
+            }
+        }
+        h
     }
 }
 
