@@ -105,7 +105,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     if r.enabled {
         outln!(
             "refine     on: {}{}{}; {} iterations at most{}; depth σ {} m·z², edges σ {} px ({} px at creases) searched ±{} px every {} px; \
-             fit gate ≥ {} depth / ≥ {} edge inliers, RMS ≤ {}σ, correction ≤ {}° / {} m; network prior σ {:?}° {:?} m; \
+             fit gate ≥ {} depth / ≥ {} edge inliers, RMS ≤ {}σ, correction ≤ {}° / {} m; network prior σ {:?}° (× {} in the fit) {:?} m; \
              covariance × {} + floor {}° / {} m",
             if r.depth_term { "depth" } else { "" },
             if r.image_term {
@@ -155,6 +155,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
             r.max_correction_deg,
             r.max_correction_m,
             r.prior_sigma_rot_deg,
+            r.prior_rot_scale,
             r.prior_sigma_t_m,
             r.covariance_scale,
             r.covariance_floor_rot_deg,

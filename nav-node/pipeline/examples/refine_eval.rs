@@ -16,7 +16,8 @@
 //! combined refinement (verdict, error, iterations, each term's samples, inliers and RMS); to
 //! `pipeline`, of every frame the refinement ran on (the same, with the network's own error).
 //! `NAV_BOTH_ONLY=1`: `floor` with both terms only (a quicker study of the basin);
-//! `NAV_PRIOR_DEG`: `floor` with the prior this wide per axis (default: the perturbation's).
+//! `NAV_PRIOR_DEG`: `floor` with the prior this wide per axis (default: the perturbation's; the
+//! fit widens its rotation by the config's `prior_rot_scale`, as it does the network's).
 
 use std::path::Path;
 

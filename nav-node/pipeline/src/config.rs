@@ -192,6 +192,12 @@ pub struct RefineConfig {
     pub prior_sigma_rot_deg: [f64; 3],
     /// The network's translation error per camera axis (1σ), m.
     pub prior_sigma_t_m: [f64; 3],
+    /// The fit's prior on rotation is this many times wider than `prior_sigma_rot_deg` (the
+    /// published covariance of an unrefined pose stays the measured one). The network's error
+    /// is no white noise of its RMS: it runs in stretches of frames, several degrees off about
+    /// the same axis, and a prior of its RMS held the fit there along the direction the image
+    /// and depth show least (a face seen square on, tilted out of the image plane).
+    pub prior_rot_scale: f64,
     /// Fit gate: depth pixels matched at least.
     pub min_depth_inliers: u32,
     /// Fit gate: image edge points matched at least.
@@ -260,6 +266,7 @@ impl RefineConfig {
             ("refine.max_correction_deg", self.max_correction_deg),
             ("refine.max_correction_m", self.max_correction_m),
             ("refine.covariance_scale", self.covariance_scale),
+            ("refine.prior_rot_scale", self.prior_rot_scale),
         ] {
             positive(key, v)?;
         }
@@ -318,6 +325,7 @@ impl Default for RefineConfig {
             outlier_sigmas: 4.0,
             prior_sigma_rot_deg: [1.9, 1.8, 1.4],
             prior_sigma_t_m: [0.0015, 0.001, 0.024],
+            prior_rot_scale: 4.0,
             min_depth_inliers: 150,
             min_edge_inliers: 40,
             max_rms_sigmas: 2.5,

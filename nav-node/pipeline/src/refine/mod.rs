@@ -201,7 +201,15 @@ impl Refiner {
         };
         let n = model.faces.len();
         let cov = network_covariance(&cfg);
-        let prior_info = Vector6::from_fn(|i, _| 1.0 / cov[i][i]);
+        // the fit's prior: the rotation's `prior_rot_scale` times wider than measured
+        let widen = |i: usize| {
+            if i < 3 {
+                cfg.prior_rot_scale.powi(2)
+            } else {
+                1.0
+            }
+        };
+        let prior_info = Vector6::from_fn(|i, _| 1.0 / (cov[i][i] * widen(i)));
         let visibility_scale = grids.visibility_scale();
         Self {
             faces_cam: vec![[Vector3::zeros(); 3]; n],
@@ -1363,6 +1371,40 @@ mod tests {
         }
         let mean = nees.iter().sum::<f64>() / nees.len() as f64;
         assert!(mean < 12.0, "mean NEES {mean} over {nees:?}");
+    }
+
+    /// `prior_rot_scale` widens the network's rotation prior in the fit: measurements that
+    /// know the rotation only about as well as the prior claims to (exact depth, weighted as
+    /// five times the sensor's noise) then hold the estimate less where the network is off, and
+    /// the covariance of a frame it does not refine is still the network's measured one.
+    #[test]
+    fn the_rotation_prior_is_widened_in_the_fit_and_not_in_an_unrefined_covariance() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (h, b) = frame(&model, &r, &t, false, true);
+        // the network 4° off, its measured error 1.5° a axis
+        let (r0, t0) = perturbed(&r, &t, 4.0, 0.0);
+        let error_deg = |scale: f64| {
+            let mut c = cfg(true, false);
+            (c.prior_sigma_rot_deg, c.prior_sigma_t_m) = ([1.5; 3], [0.01; 3]);
+            c.depth_sigma_per_m2 = 0.025;
+            c.prior_rot_scale = scale;
+            let mut refiner = Refiner::new(c, model.clone(), GRIDS);
+            let out = refiner.refine(&view(&h, &b), r0, t0);
+            assert_eq!(out.status, NAV_REFINE_OK, "× {scale}: {out:?}");
+            // a blank frame is not refined: it carries the network's measured covariance
+            let blank = vec![0u8; b.len()];
+            let unrefined = refiner.refine(&view(&h, &blank), r0, t0);
+            assert_ne!(unrefined.status, NAV_REFINE_OK);
+            assert_eq!(unrefined.covariance, network_covariance(&c));
+            assert!((unrefined.covariance[1][1].sqrt().to_degrees() - 1.5).abs() < 1e-12);
+            so3::angle_between(&out.r, &r).to_degrees()
+        };
+        let (held, widened) = (error_deg(1.0), error_deg(4.0));
+        assert!(
+            held > 0.3 && widened < 0.3 * held,
+            "{widened}° off with the prior × 4, {held}° with it as measured"
+        );
     }
 
     #[test]
