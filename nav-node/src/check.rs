@@ -117,10 +117,14 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
             } else {
                 ""
             },
-            if r.second_start {
-                ", retried from the last refined pose when that fails while tracking (with the iterations the first start left)"
-            } else {
-                ""
+            match (r.second_start, r.second_start_deg > 0.0) {
+                (true, true) => format!(
+                    ", tried from the last refined pose too while tracking when it fails or ends more than {}° from it, \
+                     the better fit kept (with the iterations the first start left)",
+                    r.second_start_deg
+                ),
+                (true, false) => ", retried from the last refined pose when that fails while tracking (with the iterations the first start left)".to_string(),
+                (false, _) => String::new(),
             },
             r.max_iterations,
             format!(

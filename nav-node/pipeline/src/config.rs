@@ -147,6 +147,12 @@ pub struct RefineConfig {
     /// While tracking, retry a refinement that fails the fit gate from the last refined pose
     /// carried to the frame (the tracker's constant-velocity prediction).
     pub second_start: bool,
+    /// With `second_start`: a refinement that passes but ends further than this from that
+    /// prediction, deg, is tried from the prediction as well, and the better fit kept (0:
+    /// after a failure only). A network estimate several degrees off can lead the fit into
+    /// another minimum that fits about as well, where the last refined pose, carried on, leads
+    /// to the right one.
+    pub second_start_deg: f64,
     /// Gauss-Newton iterations at most.
     pub max_iterations: u32,
     /// Depth noise along the ray: σ = depth_sigma_per_m2 · z², m (the sensor's model).
@@ -276,6 +282,7 @@ impl RefineConfig {
                 self.covariance_floor_rot_deg,
             ),
             ("refine.covariance_floor_t_m", self.covariance_floor_t_m),
+            ("refine.second_start_deg", self.second_start_deg),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(ValueError {
@@ -309,6 +316,7 @@ impl Default for RefineConfig {
             depth_term: true,
             image_term: true,
             second_start: true,
+            second_start_deg: 2.0,
             max_iterations: 13,
             depth_sigma_per_m2: 0.005,
             edge_sigma_px: 1.0,

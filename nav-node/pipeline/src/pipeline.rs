@@ -23,7 +23,7 @@ use crate::preprocess::{self, ContentLimits, RgbCoeffs};
 use crate::recurrent::LstmState;
 use crate::refine::model::{ModelFileError, TargetModel};
 use crate::refine::terms::FrameView;
-use crate::refine::{Grids, Refined, Refiner, network_covariance};
+use crate::refine::{Grids, Refined, Refiner, fit_cost, network_covariance};
 use crate::so3;
 use crate::tracker::{Outcome, Sequence, Tracker};
 
@@ -443,21 +443,32 @@ impl Pipeline {
             // only when it passes the fit gate and stays within the gate's correction limits
             // of the network's estimate. It gets what the first left of one refinement's
             // iterations, so that a frame never costs more than one start may (the stage's
-            // worst case); with fewer left than it could converge in, it is not tried
+            // worst case); with fewer left than it could converge in, it is not tried. It is
+            // tried too when the first passes but ends further from that prediction than
+            // `second_start_deg` (a network estimate several degrees off can lead the fit into
+            // another minimum that fits about as well), and then the better fit is kept
             let left = refiner.frame_iterations().saturating_sub(iterations);
-            if out.status != NAV_REFINE_OK
-                && refiner.config().second_start
+            let c = refiner.config();
+            let predicted = self.tracker.predict(t_ns);
+            let disagrees = out.status == NAV_REFINE_OK
+                && c.second_start_deg > 0.0
+                && predicted.is_some_and(|(rp, _)| {
+                    so3::angle_between(&out.r, &rp).to_degrees() > c.second_start_deg
+                });
+            if (out.status != NAV_REFINE_OK || disagrees)
+                && c.second_start
                 && left >= refiner.min_iterations()
                 && self.last_refined
                 && self.tracker.mode() == Mode::Tracking
-                && let Some((rp, tp)) = self.tracker.predict(t_ns)
+                && let Some((rp, tp)) = predicted
             {
                 let second = refiner.refine_limited(frame, rp, tp, left);
                 iterations += second.iterations;
-                let c = refiner.config();
+                let o = c.outlier_sigmas;
                 if second.status == NAV_REFINE_OK
                     && so3::angle_between(&second.r, &a.r).to_degrees() <= c.max_correction_deg
                     && (second.t - a.t).norm() <= c.max_correction_m
+                    && (!disagrees || fit_cost(&second, o) < fit_cost(&out, o))
                 {
                     out = second;
                 }

@@ -98,6 +98,7 @@ fn a_gate_failure_rolls_back_recomputes_coasts_goes_lost_and_a_reset_reacquires(
         first_seq: 6,
         last_seq: 6,
         recompute_too: false,
+        tilt_deg: 0.0,
     }));
     let mut counts = Counts::default();
     let with_bad = run_counted(&mut p, &f, &mut counts);
@@ -127,6 +128,7 @@ fn a_gate_failure_rolls_back_recomputes_coasts_goes_lost_and_a_reset_reacquires(
         first_seq: 6,
         last_seq: u64::MAX,
         recompute_too: true,
+        tilt_deg: 0.0,
     }));
     let mut counts = Counts::default();
     let out = run_counted(&mut p, &f[..(6 + max_rejects + 2) as usize], &mut counts);
@@ -485,4 +487,56 @@ fn frames_of_another_target_are_not_refined_and_the_network_pose_is_published() 
         failed as usize >= valid,
         "every valid pose's refinement failed with a reason: {reasons:?}"
     );
+}
+
+/// While tracking, a network estimate that is wrong but valid (turned 11° about camera y, which
+/// the SO(3) gate passes) can lead the refinement into another minimum that passes the fit gate
+/// (on this run, frame 13 ended 8.5° off with the last pose tried only after a failure). The last
+/// refined pose carried to the frame is then tried too (`second_start_deg`) and the better fit
+/// published: each frame hit is refined within 1.5° of the truth, or not refined at all (the
+/// network's pose published with its own covariance), and most are refined.
+#[test]
+fn a_wrong_but_valid_network_estimate_while_tracking_is_refined_from_the_last_pose_too() {
+    let run = RenderRun::new(
+        &PoseSource::Scenario {
+            kind: ScenarioKind::ApproachEarth,
+            seed: 22,
+            frames: Some(16),
+            rate_hz: 10.0,
+        },
+        &SceneOptions::default(),
+    )
+    .unwrap();
+    let f = common::collect(&mut RenderSource::new(&run));
+    let cfg = config();
+    assert!(cfg.refine.second_start && cfg.refine.second_start_deg > 0.0);
+    let mut p = pipeline(&cfg);
+    let (first, last) = (12u64, 15u64);
+    p.inject(Some(InjectedFault {
+        first_seq: first,
+        last_seq: last,
+        recompute_too: true,
+        tilt_deg: -11.0,
+    }));
+    let poses = run_all(&mut p, &f);
+    let mut refined = 0;
+    for k in first..=last {
+        let (pose, truth) = (&poses[k as usize], &run.trajectory.samples[k as usize]);
+        assert_eq!(pose.mode, NAV_MODE_TRACKING, "seq {k}");
+        let r = nav_pipeline::so3::rotation_from_row_major(&pose.r);
+        let e = nav_pipeline::so3::angle_between(&r, &truth.pose.rotation).to_degrees();
+        if pose.flags & NAV_POSE_FLAG_REFINED != 0 {
+            refined += 1;
+            assert!(
+                e < 1.5,
+                "seq {k}: refined {e:.2}° off ({} iterations)",
+                pose.refine_iterations
+            );
+        } else {
+            assert_ne!(pose.refine_status, NAV_REFINE_OK);
+            let network = nav_pipeline::refine::network_covariance(&cfg.refine);
+            assert_eq!(pose.covariance, network, "seq {k}");
+        }
+    }
+    assert!(refined >= 3, "{refined} of 4 refined");
 }
