@@ -27,6 +27,13 @@ use crate::refine::{Grids, Refined, Refiner, fit_cost, network_covariance};
 use crate::so3;
 use crate::tracker::{Outcome, Sequence, Tracker};
 
+/// Most iterations of a second start tried because the first passed but ended more than
+/// `second_start_deg` from the last refined pose carried on (after a failure it gets all the
+/// first left). From there a right start converges in a few; seeds 201–203: 5 kept 0.546° of
+/// the 0.543° with no cap (0.564° with no such start), tracked frames' refine p99 2.6 ms
+/// against 3.2 ms (2.3 ms with none; this session's VM).
+const DISAGREEMENT_ITERATIONS: u32 = 5;
+
 /// Why the pipeline could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
@@ -462,7 +469,12 @@ impl Pipeline {
                 && self.tracker.mode() == Mode::Tracking
                 && let Some((rp, tp)) = predicted
             {
-                let second = refiner.refine_limited(frame, rp, tp, left);
+                let limit = if disagrees {
+                    left.min(DISAGREEMENT_ITERATIONS)
+                } else {
+                    left
+                };
+                let second = refiner.refine_limited(frame, rp, tp, limit);
                 iterations += second.iterations;
                 let o = c.outlier_sigmas;
                 if second.status == NAV_REFINE_OK
