@@ -480,13 +480,18 @@ fn bench_measures_recorded_or_synthetic_frames_and_refuses_ones_the_config_canno
     let rec = dir.path().join("approach.mcap");
     record(&rec, 12, None);
     // 30 measured + 10 warm-up frames over a 12-frame recording: four passes, the pipeline
-    // reset at each wrap and the frames restamped so that none is refused as a time regression
+    // reset at each wrap and the frames restamped so that none is refused as a time regression.
+    // A period no frame can miss: this is about the recording, not the budget (four of the 40
+    // frames are acquisitions, whose five starts took the p99.9 past 20 ms on a loaded 2-core
+    // VM with the tests running beside it, and the exit code with it)
     let (code, out, err) = bench(&[
         "--recording",
         rec.to_str().unwrap(),
         "--frames",
         "30",
         "--json",
+        "--period-ms",
+        "1000",
     ]);
     assert_eq!(code, Some(0), "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
