@@ -120,8 +120,9 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
             match (r.second_start, r.second_start_deg > 0.0) {
                 (true, true) => format!(
                     ", tried from the last refined pose too while tracking when it fails or ends more than {}° from it, \
-                     the better fit kept (with the iterations the first start left)",
-                    r.second_start_deg
+                     the better fit kept (with the iterations the first start left, at most {} after a pass)",
+                    r.second_start_deg,
+                    nav_pipeline::pipeline::DISAGREEMENT_ITERATIONS
                 ),
                 (true, false) => ", retried from the last refined pose when that fails while tracking (with the iterations the first start left)".to_string(),
                 (false, _) => String::new(),

@@ -32,7 +32,7 @@ use crate::tracker::{Outcome, Sequence, Tracker};
 /// first left). From there a right start converges in a few; seeds 201–203: 5 kept 0.546° of
 /// the 0.543° with no cap (0.564° with no such start), tracked frames' refine p99 2.6 ms
 /// against 3.2 ms (2.3 ms with none; this session's VM).
-const DISAGREEMENT_ITERATIONS: u32 = 5;
+pub const DISAGREEMENT_ITERATIONS: u32 = 5;
 
 /// Why the pipeline could not be built.
 #[derive(Debug, thiserror::Error)]

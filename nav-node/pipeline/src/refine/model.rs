@@ -52,9 +52,10 @@ pub struct Edge {
 }
 
 impl Edge {
-    /// Whether face `f` is one of the edge's, on either side of a double-sided sheet.
+    /// Whether face `f` is one of the edge's, on either side of a double-sided sheet (never
+    /// for `u32::MAX`, which marks no face).
     pub fn has_face(&self, f: u32) -> bool {
-        self.faces.contains(&f) || (f != u32::MAX && self.backs.contains(&f))
+        f != u32::MAX && (self.faces.contains(&f) || self.backs.contains(&f))
     }
 }
 

@@ -333,7 +333,7 @@ pub struct ContourSearch {
 fn background_side(vis: &Visibility<'_>, e: &Edge, u: (f64, f64), n: (f64, f64)) -> Option<f64> {
     const AWAY_PX: f64 = 2.0;
     let at = |s: f64| vis.face_at((u.0 + s * n.0, u.1 + s * n.1));
-    let ours = |f: u32| f != NO_FACE && e.has_face(f);
+    let ours = |f: u32| e.has_face(f);
     let (plus, minus) = (at(AWAY_PX), at(-AWAY_PX));
     match (plus == NO_FACE, minus == NO_FACE) {
         (true, false) if ours(minus) => Some(1.0),
