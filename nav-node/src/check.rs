@@ -142,7 +142,8 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
                 if r.tilt_hypotheses_deg > 0.0 {
                     format!(
                         "; at acquisition (not tracking) tried again from its result tilted ±{}° about camera x and y, \
-                         the best fit kept (up to 5× those iterations)",
+                         and from its mirror image through the network's estimate where it ended more than 2σ of the \
+                         network's error from it, the best fit kept (up to 6× those iterations)",
                         r.tilt_hypotheses_deg
                     )
                 } else {

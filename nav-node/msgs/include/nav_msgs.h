@@ -483,7 +483,7 @@ typedef struct NavPoseEstimate {
   uint32_t refine_status;
   /**
    * Gauss-Newton iterations the refinement took, all its starts together (tracking: at most
-   * `max_iterations + contour_iterations`; an acquisition's tilt hypotheses: up to 5× that).
+   * `max_iterations + contour_iterations`; an acquisition's other starts: up to 6× that).
    */
   uint32_t refine_iterations;
   /**

@@ -304,7 +304,7 @@ pub struct PoseEstimate {
     /// `NAV_REFINE_*` outcome of the refinement for this frame.
     pub refine_status: u32,
     /// Gauss-Newton iterations the refinement took, all its starts together (tracking: at most
-    /// `max_iterations + contour_iterations`; an acquisition's tilt hypotheses: up to 5× that).
+    /// `max_iterations + contour_iterations`; an acquisition's other starts: up to 6× that).
     pub refine_iterations: u32,
     /// Depth pixels the refinement used (inliers).
     pub depth_inliers: u32,

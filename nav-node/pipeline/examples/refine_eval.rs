@@ -16,6 +16,9 @@
 //! combined refinement (verdict, error, iterations, each term's samples, inliers and RMS); to
 //! `pipeline`, of every frame the refinement ran on (the same, with the network's own error).
 //! `NAV_BOTH_ONLY=1`: `floor` with both terms only (a quicker study of the basin);
+//! `NAV_TRUTH_START=1`: `floor` also refines each frame from the truth and prints that fit's
+//! [`fit_cost`] before the frame's diag line (which has the acquisition's): where the truth's is
+//! lower, the search missed a better fit; where it is higher, the cost prefers the wrong one;
 //! `NAV_PRIOR_DEG`: `floor` with the prior this wide per axis (default: the perturbation's; the
 //! fit widens its rotation by the config's `prior_rot_scale`, as it does the network's).
 
@@ -26,7 +29,7 @@ use nav_msgs::*;
 use nav_pipeline::manifest::Manifest;
 use nav_pipeline::refine::model::TargetModel;
 use nav_pipeline::refine::terms::{FrameView, TermStats};
-use nav_pipeline::refine::{Grids, Refiner};
+use nav_pipeline::refine::{Grids, Refiner, fit_cost};
 use nav_pipeline::{Pipeline, PipelineConfig, so3};
 use nav_recording::Recording;
 use nav_recording::pose::Pose;
@@ -202,6 +205,8 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
     let diag = std::env::var_os("NAV_DIAG").is_some();
     // NAV_BOTH_ONLY: the two terms together only (a quicker study of the basin)
     let both_only = std::env::var_os("NAV_BOTH_ONLY").is_some();
+    // NAV_TRUTH_START: each frame also refined from the truth (a line before its diag line)
+    let truth_start = std::env::var_os("NAV_TRUTH_START").is_some();
     let target = manifest.target.as_ref().expect("manifest [target]");
     let model = TargetModel::load(&manifest.resolve(&target.file), cfg.refine.crease_angle_deg)?;
     let h0 = &all[0].0;
@@ -241,6 +246,20 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
                 start.e_q.push(eq);
                 start.e_t.push(et);
             }
+            if truth_start && name == "both" {
+                // the fit from the truth, for the frame's diag line below: a lower cost there
+                // than the acquisition's says the search missed it, a higher one the cost
+                let at = refiner.refine(&view(h, b), truth.rotation, truth.translation);
+                let (eq, _) = errors(&at.r, &at.t, truth);
+                println!(
+                    "{}",
+                    serde_json::json!({
+                        "truth_start": name, "status": at.status, "e_q_deg": eq,
+                        "e_t_m": (at.t - truth.translation).norm(),
+                        "cost": fit_cost(&at, rc.outlier_sigmas),
+                    })
+                );
+            }
             let t = std::time::Instant::now();
             let out = refiner.acquire(&view(h, b), r0, t0);
             acc.refine_us.push(t.elapsed().as_secs_f64() * 1e6);
@@ -258,7 +277,7 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
                     "{}",
                     serde_json::json!({
                         "diag": name, "status": out.status, "e_q_deg": eq, "e_t_m": (out.t - truth.translation).norm(),
-                        "iterations": out.iterations, "last_step_chi2": out.last_step_chi2, "coarse": out.coarse,
+                        "iterations": out.iterations, "last_step_chi2": out.last_step_chi2, "coarse": out.coarse, "starts": out.starts, "cost": fit_cost(&out, rc.outlier_sigmas),
                         "depth": term_json(&out.depth), "edges": term_json(&out.edges),
                         // rotation errors about the camera axes, rad: at the start and at the end
                         "start_rot": so3::log(&(truth.rotation * r0.inverse())).as_slice(),

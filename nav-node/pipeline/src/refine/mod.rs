@@ -77,6 +77,14 @@ const CONVERGED_CHI2: f64 = 1.0;
 const DEPTH_COST_WEIGHT: f64 = 2.0;
 /// Starts of an acquisition besides the first: its result tilted both ways about camera x, y.
 const TILT_HYPOTHESES: usize = 4;
+/// An acquisition whose first start ended further than this from the network's estimate (χ²
+/// of the rotation between them, in the network's measured error per axis: 2σ) also starts from
+/// the mirror image of that result through the estimate, the same rotation the other way. A
+/// first start that walked away from the truth walked across the estimate, and the truth lies
+/// on the mirror's side. From 10° / 10 cm on seeds 201–203, 27 of the 48 frames that did not
+/// converge had passed a lower-cost fit at the truth by: the first start ended 12–21° off about
+/// camera x or y, and the tilted starts around that result went back to it.
+const MIRROR_CHI2: f64 = 4.0;
 
 /// What the refinement made of one estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -91,6 +99,8 @@ pub struct Refined {
     pub covariance: [[f64; 6]; 6],
     /// Iterations done (by an acquisition: all its starts together).
     pub iterations: u32,
+    /// Starts tried (an acquisition's first, its tilted ones and the mirror; else 1).
+    pub starts: u32,
     /// The depth term's figures at the last iteration (its inliers are the pose's
     /// `depth_inliers`).
     pub depth: TermStats,
@@ -453,10 +463,11 @@ impl Refiner {
         1 + DEPTH_FIRST_ITERATIONS * u32::from(self.cfg.depth_term && self.cfg.image_term)
     }
 
-    /// The most iterations an acquisition runs: [`Self::frame_iterations`] for each of its starts.
+    /// The most iterations an acquisition runs: [`Self::frame_iterations`] for each of its starts
+    /// (the first, the tilted ones, the mirror).
     pub fn acquisition_iterations(&self) -> u32 {
         let starts = if self.cfg.tilt_hypotheses_deg > 0.0 {
-            1 + TILT_HYPOTHESES as u32
+            2 + TILT_HYPOTHESES as u32
         } else {
             1
         };
@@ -467,8 +478,10 @@ impl Refiner {
     /// after a frame that was not refined): when `tilt_hypotheses_deg` is set, the result is
     /// refined again from itself tilted by that angle about camera x and y, both ways, and of
     /// the starts that pass the fit gate the one of least [`fit_cost`] is kept (the first on a
-    /// tie). The prior stays the network's estimate for every start. `iterations` counts all the
-    /// starts' (at most [`Self::acquisition_iterations`]).
+    /// tie); where the first ended further than [`MIRROR_CHI2`] from the estimate, its mirror
+    /// image through the estimate is a start too. The prior stays the network's estimate for
+    /// every start. `iterations` counts all the starts' (at most
+    /// [`Self::acquisition_iterations`]).
     pub fn acquire(
         &mut self,
         frame: &FrameView<'_>,
@@ -484,9 +497,22 @@ impl Refiner {
         let (mut best, mut best_cost) = (first, fit_cost(&first, outlier));
         let mut iterations = first.iterations;
         let axes = [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()];
-        for axis in axes.iter().take(TILT_HYPOTHESES) {
-            let start = (so3::exp(&(axis * tilt)) * first.r, first.t);
-            let out = self.run(frame, (r0, t0), start, &mut GreySearch, u32::MAX);
+        let mut starts = [first.r; TILT_HYPOTHESES + 1];
+        for (s, axis) in starts.iter_mut().zip(axes.iter().take(TILT_HYPOTHESES)) {
+            *s = so3::exp(&(axis * tilt)) * first.r;
+        }
+        // the first's rotation from the estimate, in the estimate's own measured error
+        let moved = so3::log(&(first.r * r0.inverse()));
+        let sigma = self.cfg.prior_sigma_rot_deg.map(f64::to_radians);
+        let chi2: f64 = (0..3).map(|i| (moved[i] / sigma[i]).powi(2)).sum();
+        let n = if chi2 > MIRROR_CHI2 {
+            starts[TILT_HYPOTHESES] = so3::exp(&(-moved)) * r0;
+            TILT_HYPOTHESES + 1
+        } else {
+            TILT_HYPOTHESES
+        };
+        for r in &starts[..n] {
+            let out = self.run(frame, (r0, t0), (*r, first.t), &mut GreySearch, u32::MAX);
             iterations += out.iterations;
             let cost = fit_cost(&out, outlier);
             if cost < best_cost {
@@ -494,6 +520,7 @@ impl Refiner {
             }
         }
         best.iterations = iterations;
+        best.starts = 1 + n as u32;
         best
     }
 
@@ -538,6 +565,7 @@ impl Refiner {
             t: t0,
             covariance: network_covariance(&self.cfg),
             iterations: 0,
+            starts: 1,
             depth: TermStats::default(),
             edges: TermStats::default(),
             last_step_chi2: f64::INFINITY,
@@ -1279,12 +1307,28 @@ mod tests {
         assert!(acq.iterations <= refiner.acquisition_iterations());
         assert_eq!(
             refiner.acquisition_iterations(),
-            5 * refiner.frame_iterations()
+            6 * refiner.frame_iterations()
         );
+        // the first moved 10° from an estimate whose error is 10° (χ² 3): no mirror start
+        assert_eq!(acq.starts, 5, "{acq:?}");
+        // the same 10° from an estimate measured to 3° per axis (χ² 11): its mirror is tried
+        // too, 20° off the other way, and loses to the truth
+        let mut narrow = c;
+        narrow.prior_sigma_rot_deg = [3.0; 3];
+        let mut refiner = Refiner::new(narrow, model.clone(), GRIDS);
+        let mirrored = refiner.acquire(&view(&h, &b), r0, t);
+        assert_eq!(mirrored.starts, 6, "{mirrored:?}");
+        assert_eq!(mirrored.status, NAV_REFINE_OK, "{mirrored:?}");
+        assert!(
+            so3::angle_between(&mirrored.r, &r).to_degrees() < 0.05,
+            "{mirrored:?}"
+        );
+        assert!(mirrored.iterations <= refiner.acquisition_iterations());
         // no hypotheses: an acquisition is the single start, to the bit
         c.tilt_hypotheses_deg = 0.0;
         let mut plain = Refiner::new(c, model, GRIDS);
         assert_eq!(plain.acquire(&view(&h, &b), r0, t), one);
+        assert_eq!(one.starts, 1);
         assert_eq!(plain.acquisition_iterations(), plain.frame_iterations());
         // a failed fit never wins a comparison
         let failed = Refined {
