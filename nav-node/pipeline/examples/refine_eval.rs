@@ -343,7 +343,7 @@ fn pipeline(cfg: &PipelineConfig, manifest: &Manifest, recs: &[String]) -> anyho
                             // the rotation error as a vector in the camera frame, °
                             "err_rot_deg": so3::log(&(truth.rotation * r.inverse())).map(f64::to_degrees).as_slice(),
                             "network_e_q_deg": network_e_q.get(acc_index).copied().unwrap_or(f64::NAN),
-                            "iterations": pose.refine_iterations, "coarse": out.coarse, "refine_us": pose.latency_us[NAV_STAGE_REFINE],
+                            "iterations": pose.refine_iterations, "starts": out.starts, "coarse": out.coarse, "refine_us": pose.latency_us[NAV_STAGE_REFINE],
                             "depth": term_json(&out.depth), "edges": term_json(&out.edges),
                         })
                     );
