@@ -482,8 +482,8 @@ fn bench_measures_recorded_or_synthetic_frames_and_refuses_ones_the_config_canno
     // 30 measured + 10 warm-up frames over a 12-frame recording: four passes, the pipeline
     // reset at each wrap and the frames restamped so that none is refused as a time regression.
     // A period no frame can miss: this is about the recording, not the budget (four of the 40
-    // frames are acquisitions, whose five starts took the p99.9 past 20 ms on a loaded 2-core
-    // VM with the tests running beside it, and the exit code with it)
+    // frames are acquisitions, whose five or six starts took the p99.9 past 20 ms on a loaded
+    // 2-core VM with the tests running beside it, and the exit code with it)
     let (code, out, err) = bench(&[
         "--recording",
         rec.to_str().unwrap(),
@@ -501,6 +501,19 @@ fn bench_measures_recorded_or_synthetic_frames_and_refuses_ones_the_config_canno
         "{source}"
     );
     assert_eq!(v["passes"], 4);
+    // the passes' first frames (measured: the 2nd to 4th) are acquisitions, and the refine
+    // stage's latency is given for them apart
+    let split = &v["refine_split"];
+    assert!(split["acquisitions"].as_u64().unwrap() >= 3, "{out}");
+    assert!(
+        split["acquisition"]["p50_us"].as_u64().unwrap() > 0,
+        "{out}"
+    );
+    assert!(
+        split["other"]["max_us"].as_u64() <= v["stages"][6]["max_us"].as_u64(),
+        "{out}"
+    );
+    assert_eq!(v["stages"][6]["name"], "refine", "{out}");
     assert_eq!(v["rejected_frames"], 0, "{out}");
     assert_eq!(v["valid_poses"], 30, "{out}");
     let frame_bytes = nav_ipc::FrameLayout::new(405, 281, 203, 141)

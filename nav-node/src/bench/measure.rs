@@ -43,6 +43,20 @@ pub struct Total {
     pub max_us: u32,
 }
 
+/// The refine stage's latency apart for the frames the refinement acquired on (no refined pose
+/// to track from: several starts, `Refined::starts` > 1) and for the others. The bench resets
+/// the pipeline at each pass, so a recording of n frames makes about one frame in n an
+/// acquisition, where a node in flight acquires once and then tracks.
+#[derive(Debug, Clone, Serialize)]
+pub struct RefineSplit {
+    /// Measured frames refined as acquisitions.
+    pub acquisitions: usize,
+    /// Their refine latency, µs (zero when there were none).
+    pub acquisition: Total,
+    /// The refine latency of every other measured frame, µs.
+    pub other: Total,
+}
+
 /// The report (`--json` prints it).
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {
@@ -64,6 +78,8 @@ pub struct Report {
     pub gate_rejects: usize,
     /// Backbone threads.
     pub threads: u32,
+    /// The refine stage on acquisitions and on the other frames.
+    pub refine_split: RefineSplit,
     /// Transport send → receive with the event wake-up the node uses, when measured.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub transport: Option<Total>,
@@ -140,6 +156,7 @@ pub fn measure(
 ) -> anyhow::Result<Report> {
     let mut per_stage: Vec<Vec<u32>> = vec![Vec::with_capacity(frames); STAGES.len()];
     let mut totals = Vec::with_capacity(frames);
+    let (mut refine_acquired, mut refine_other) = (Vec::new(), Vec::with_capacity(frames));
     let (mut valid_poses, mut rejected_frames, mut gate_rejects) = (0, 0, 0);
     let mut cpu_start = 0.0;
     let n = set.frames.len();
@@ -158,6 +175,12 @@ pub fn measure(
                 per_stage[k].push(r.pose.latency_us[*idx]);
             }
             totals.push(r.pose.latency_us[NAV_STAGE_TOTAL]);
+            let refine_us = r.pose.latency_us[NAV_STAGE_REFINE];
+            if p.last_refinement().is_some_and(|o| o.starts > 1) {
+                refine_acquired.push(refine_us);
+            } else {
+                refine_other.push(refine_us);
+            }
             valid_poses += usize::from(r.pose.flags & NAV_POSE_FLAG_VALID != 0);
             rejected_frames += usize::from(r.fault.is_some());
             gate_rejects += usize::from(r.gate_reject.is_some() || r.pose.recompute_count > 0);
@@ -201,6 +224,11 @@ pub fn measure(
         rejected_frames,
         gate_rejects,
         threads,
+        refine_split: RefineSplit {
+            acquisitions: refine_acquired.len(),
+            acquisition: total(&refine_acquired),
+            other: total(&refine_other),
+        },
         transport: None,
         transport_polling: None,
         transport_spin: None,

@@ -59,6 +59,21 @@ pub fn print_report(report: &Report, manifest: &Manifest) {
         t.p999_us,
         t.max_us
     );
+    let split = &report.refine_split;
+    if split.acquisitions > 0 {
+        outln!(
+            "  refine on the {} acquisition(s) ({:.1} % of frames; the bench resets at each pass): \
+             p50 {} µs, max {} µs; on the other frames p50 {}, p99 {}, p99.9 {}, max {} µs",
+            split.acquisitions,
+            100.0 * split.acquisitions as f64 / report.frames.max(1) as f64,
+            split.acquisition.p50_us,
+            split.acquisition.max_us,
+            split.other.p50_us,
+            split.other.p99_us,
+            split.other.p999_us,
+            split.other.max_us
+        );
+    }
     let spin = format!(
         "spin {} µs, then event wake-up",
         report.transport_spin_us.unwrap_or(0.0)
