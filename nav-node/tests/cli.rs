@@ -509,11 +509,11 @@ fn bench_measures_recorded_or_synthetic_frames_and_refuses_ones_the_config_canno
         split["acquisition"]["p50_us"].as_u64().unwrap() > 0,
         "{out}"
     );
+    assert_eq!(v["stages"][6]["name"], "refine", "{out}");
     assert!(
-        split["other"]["max_us"].as_u64() <= v["stages"][6]["max_us"].as_u64(),
+        split["other"]["max_us"].as_u64().unwrap() <= v["stages"][6]["max_us"].as_u64().unwrap(),
         "{out}"
     );
-    assert_eq!(v["stages"][6]["name"], "refine", "{out}");
     assert_eq!(v["rejected_frames"], 0, "{out}");
     assert_eq!(v["valid_poses"], 30, "{out}");
     let frame_bytes = nav_ipc::FrameLayout::new(405, 281, 203, 141)

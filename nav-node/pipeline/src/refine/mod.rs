@@ -82,8 +82,9 @@ const TILT_HYPOTHESES: usize = 4;
 /// the mirror image of that result through the estimate, the same rotation the other way. A
 /// first start that walked away from the truth walked across the estimate, and the truth lies
 /// on the mirror's side. From 10° / 10 cm on seeds 201–203, 27 of the 48 frames that did not
-/// converge had passed a lower-cost fit at the truth by: the first start ended 12–21° off about
-/// camera x or y, and the tilted starts around that result went back to it.
+/// converge had a passing fit at the truth of lower cost than the one kept: the first start
+/// ended 12–21° off about camera x or y, and the tilted starts around that result went back to
+/// it.
 const MIRROR_CHI2: f64 = 4.0;
 
 /// What the refinement made of one estimate.
