@@ -45,8 +45,8 @@ use crate::so3;
 use model::TargetModel;
 use raster::{Pinhole, Raster};
 use terms::{
-    ContourSearch, EdgeFinder, EdgeSearch, FrameView, GreySearch, Normal, Robust, TermStats,
-    Visibility, depth_term, image_term,
+    ContourSearch, EdgeFinder, EdgeSearch, FaceSums, FrameView, GreySearch, Normal, Robust,
+    TermStats, Visibility, depth_term, image_term,
 };
 
 /// Most image edge samples per iteration.
@@ -152,6 +152,8 @@ pub struct Refiner {
     model: TargetModel,
     faces_cam: Vec<[Vector3<f64>; 3]>,
     normals_cam: Vec<Vector3<f64>>,
+    /// The depth term's sums per face (zero between its calls).
+    face_sums: Vec<FaceSums>,
     /// Front-facing at the last placement.
     front: Vec<bool>,
     /// Drawn by a render at the last placement: front-facing or in an open part of the model
@@ -225,6 +227,7 @@ impl Refiner {
         Self {
             faces_cam: vec![[Vector3::zeros(); 3]; n],
             normals_cam: vec![Vector3::zeros(); n],
+            face_sums: vec![FaceSums::default(); n],
             front: vec![false; n],
             drawn: vec![true; n],
             ends_cam: vec![[Vector3::zeros(); 2]; model.edges.len()],
@@ -324,6 +327,7 @@ impl Refiner {
                 cfg.depth_sigma_per_m2,
                 &robust,
                 translation_only,
+                &mut self.face_sums,
                 &mut normal,
             );
         }
@@ -701,8 +705,8 @@ impl Refiner {
         let (mut model, mut nm) = (Vector3::zeros(), 0usize);
         let (mut data, mut nd) = (Vector3::zeros(), 0usize);
         for y in sy0..sy1 {
-            // `Pinhole::ray`, its y once a row and its x from the render's table (the same bits)
-            let ray_y = (y as f64 - kd.cy) / kd.fy;
+            // `Pinhole::ray` from the render's tables (the same bits)
+            let ray_y = self.depth_raster.ray_y(y);
             for x in sx0..sx1 {
                 let ray = Vector3::new(self.depth_raster.ray_x(x), ray_y, 1.0);
                 let zm = self.depth_raster.depth_at(x, y) as f64;

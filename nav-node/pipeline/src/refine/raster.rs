@@ -1,8 +1,10 @@
 //! A z-buffer of the target model at a pose, in a camera's pixel grid: for each pixel the
-//! nearest face and its depth. The refinement renders it at the depth map's resolution (which
-//! model face each depth pixel sees, and which model edges the image shows), and at the
-//! image's for the image term where the depth map's grid is coarser than half the image's.
-//! Buffers are sized once; a render clears only the window it drew into last time.
+//! nearest face and its depth (kept as the inverse depth, which is linear along a row: a
+//! multiply-add a pixel where the depth itself is a division). The refinement renders it at
+//! the depth map's resolution (which model face each depth pixel sees, and which model edges
+//! the image shows), and at the image's for the image term where the depth map's grid is
+//! coarser than half the image's. Buffers are sized once; a render clears only the window it
+//! drew into last time.
 
 use nalgebra::Vector3;
 
@@ -56,6 +58,10 @@ impl Pinhole {
 /// Twice the projected area, px², under which a face is left out (degenerate).
 const MIN_AREA: f64 = 1e-12;
 
+/// A face's box at most this much wider than one pixel has its rows tested pixel by pixel
+/// instead of as runs, px (most faces of the flight target at the depth map's resolution).
+const NARROW_PX: usize = 8;
+
 /// Closest a face may come to the camera before it is left out, m.
 const NEAR_M: f64 = 0.02;
 
@@ -64,10 +70,13 @@ const NEAR_M: f64 = 0.02;
 pub struct Raster {
     /// Grid.
     pub k: Pinhole,
-    depth: Vec<f32>,
+    /// 1 / depth of the nearest face, 1/m (0 where there is none).
+    inv_depth: Vec<f32>,
     face: Vec<u32>,
     /// x of the ray through each column, (u − cx) / fx, for the current intrinsics.
     ray_x: Vec<f64>,
+    /// y of the ray through each row, (v − cy) / fy.
+    ray_y: Vec<f64>,
     /// Window drawn into by the last render: x0..x1, y0..y1 (exclusive ends).
     pub window: [usize; 4],
 }
@@ -78,9 +87,10 @@ impl Raster {
         let n = k.width * k.height;
         Self {
             k,
-            depth: vec![f32::INFINITY; n],
+            inv_depth: vec![0.0; n],
             face: vec![NO_FACE; n],
             ray_x: vec![0.0; k.width],
+            ray_y: vec![0.0; k.height],
             window: [0, 0, 0, 0],
         }
     }
@@ -99,13 +109,18 @@ impl Raster {
         self.ray_x[x]
     }
 
+    /// y of the ray through row `y`, like [`Self::ray_x`].
+    pub fn ray_y(&self, y: usize) -> f64 {
+        self.ray_y[y]
+    }
+
     /// Depth of the nearest face at pixel (x, y), m (infinite where there is none).
     pub fn depth_at(&self, x: usize, y: usize) -> f32 {
-        self.depth[y * self.k.width + x]
+        1.0 / self.inv_depth[y * self.k.width + x]
     }
 
     /// Takes intrinsics `k` (the grid's size stays), clears the last window and makes the
-    /// column rays of `Pinhole::ray` (the same operations, done once).
+    /// column and row rays of `Pinhole::ray` (the same operations, done once).
     fn begin(&mut self, k: Pinhole) {
         self.k = Pinhole {
             width: self.k.width,
@@ -115,12 +130,15 @@ impl Raster {
         let [x0, x1, y0, y1] = self.window;
         for y in y0..y1 {
             let row = y * self.k.width;
-            self.depth[row + x0..row + x1].fill(f32::INFINITY);
+            self.inv_depth[row + x0..row + x1].fill(0.0);
             self.face[row + x0..row + x1].fill(NO_FACE);
         }
         let kk = self.k;
         for (x, r) in self.ray_x.iter_mut().enumerate() {
             *r = (x as f64 - kk.cx) / kk.fx;
+        }
+        for (y, r) in self.ray_y.iter_mut().enumerate() {
+            *r = (y as f64 - kk.cy) / kk.fy;
         }
     }
 
@@ -137,7 +155,7 @@ impl Raster {
             if drawn.is_some_and(|d| !d[id]) || tri.iter().any(|p| p.z < NEAR_M) {
                 continue;
             }
-            let p = tri.map(|v| self.k.project(&v));
+            let p = tri.map(|v| screen(&kk, &v));
             let (mut lx, mut hx, mut ly, mut hy) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
             for (u, v) in p {
                 (lx, hx, ly, hy) = (lx.min(u), hx.max(u), ly.min(v), hy.max(v));
@@ -161,9 +179,10 @@ impl Raster {
             if area.abs() < MIN_AREA {
                 continue;
             }
-            // depth at a pixel: where its ray meets the face's plane (exact, not interpolated)
+            // depth at a pixel: where its ray meets the face's plane n·P = n·v₀ (exact, not
+            // interpolated), z = n·v₀ / n·ray; its inverse is linear in the ray
             let n = (tri[1] - tri[0]).cross(&(tri[2] - tri[0]));
-            let nd = n.dot(&tri[0]);
+            let inv_nd = 1.0 / n.dot(&tri[0]);
             let (bx0, bx1, by0, by1) = (bx0 as usize, bx1 as usize, by0 as usize, by1 as usize);
             win = [
                 win[0].min(bx0),
@@ -192,7 +211,12 @@ impl Raster {
                     Side::Flat
                 }
             });
-            let inv_dy = e.map(|(_, _, dy)| 1.0 / dy);
+            // only rows searched for their run use the crossings
+            let inv_dy = if bx1 - bx0 >= NARROW_PX {
+                e.map(|(_, _, dy)| 1.0 / dy)
+            } else {
+                [0.0; 3]
+            };
             for y in by0..=by1 {
                 let qy = y as i64 as f64;
                 let rows = e.map(|(a, dx, _)| dx * (qy - a.1));
@@ -200,6 +224,27 @@ impl Raster {
                     let (a, _, dy) = e[k];
                     s * (rows[k] - dy * (x as i64 as f64 - a.0))
                 };
+                let n_row = n.y * self.ray_y[y] + n.z;
+                let row = y * self.k.width;
+                if bx1 - bx0 < NARROW_PX {
+                    // a narrow box: every pixel tested, no run to find (most rows of a small
+                    // face: the search for a run's ends costs more than the pixels)
+                    let (from, to) = (row + bx0, row + bx1 + 1);
+                    let rays = &self.ray_x[bx0..=bx1];
+                    let invs = &mut self.inv_depth[from..to];
+                    let faces = &mut self.face[from..to];
+                    for (i, rx) in rays.iter().enumerate() {
+                        // inside where none of the three is negative (no NaN: finite
+                        // vertices), as one comparison: no branch to mispredict
+                        let x = bx0 + i;
+                        let inside = w(0, x).min(w(1, x)).min(w(2, x)) >= 0.0;
+                        let iz = ((n.x * rx + n_row) * inv_nd) as f32;
+                        let nearer = inside & (iz > invs[i]);
+                        invs[i] = if nearer { iz } else { invs[i] };
+                        faces[i] = if nearer { id as u32 } else { faces[i] };
+                    }
+                    continue;
+                }
                 let admits =
                     |which: Side, x: usize| (0..3).all(|k| side[k] != which || w(k, x) >= 0.0);
                 if !admits(Side::Flat, bx0) {
@@ -232,15 +277,18 @@ impl Raster {
                 while !admits(Side::Right, last) {
                     last -= 1; // stops at `first` at the latest
                 }
-                let ray_y = (qy - kk.cy) / kk.fy;
-                let row = y * self.k.width;
-                for x in first..=last {
-                    let z = nd / n.dot(&Vector3::new(self.ray_x[x], ray_y, 1.0));
-                    let i = row + x;
-                    if z > 0.0 && (z as f32) < self.depth[i] {
-                        self.depth[i] = z as f32;
-                        self.face[i] = id as u32;
-                    }
+                let run = row + first..row + last + 1;
+                // nearer where the inverse depth is larger; behind the camera (negative) or
+                // empty (0) never wins: written without branches, a select per pixel
+                for ((rx, inv), face) in self.ray_x[first..=last]
+                    .iter()
+                    .zip(&mut self.inv_depth[run.clone()])
+                    .zip(&mut self.face[run])
+                {
+                    let iz = ((n.x * rx + n_row) * inv_nd) as f32;
+                    let nearer = iz > *inv;
+                    *inv = if nearer { iz } else { *inv };
+                    *face = if nearer { id as u32 } else { *face };
                 }
             }
         }
@@ -250,6 +298,14 @@ impl Raster {
             [win[0], win[1], win[2], win[3]]
         };
     }
+}
+
+/// Pixel coordinates of a camera-frame point (z > 0) as the render places a vertex:
+/// `Pinhole::project` by one reciprocal of z instead of two divisions (three vertices of every
+/// face drawn, each iteration; a division is several multiplications' time).
+fn screen(k: &Pinhole, p: &Vector3<f64>) -> (f64, f64) {
+    let iz = 1.0 / p.z;
+    (k.fx * p.x * iz + k.cx, k.fy * p.y * iz + k.cy)
 }
 
 /// ⌈v⌉ for |v| < 2⁶³.
@@ -317,7 +373,7 @@ mod tests {
         assert!(matches!(r.face_at(20, 20), 2 | 3));
         assert!(matches!(r.face_at(20, 6), 0 | 1));
         assert_eq!(r.face_at(0, 0), NO_FACE);
-        assert!((r.depth[20 * 41 + 20] - 1.0).abs() < 1e-6);
+        assert!((r.depth_at(20, 20) - 1.0).abs() < 1e-6);
         // far square spans ±15 px about the centre
         assert_eq!(r.window, [5, 36, 5, 36]);
         r.render(k, &faces[2..], None);
@@ -328,10 +384,10 @@ mod tests {
     /// The reference the render must equal: every pixel of a face's bounding box tested with
     /// [`edge`], the nearest face kept.
     fn per_pixel(k: Pinhole, faces: &[[Vector3<f64>; 3]]) -> (Vec<f32>, Vec<u32>) {
-        let mut depth = vec![f32::INFINITY; k.width * k.height];
+        let mut inv_depth = vec![0.0f32; k.width * k.height];
         let mut face = vec![NO_FACE; k.width * k.height];
         for (id, tri) in faces.iter().enumerate() {
-            let p = tri.map(|v| k.project(&v));
+            let p = tri.map(|v| screen(&k, &v));
             let area = edge(p[0], p[1], p[2]);
             if tri.iter().any(|v| v.z < NEAR_M) || area.abs() < 1e-12 {
                 continue;
@@ -345,16 +401,16 @@ mod tests {
                         .iter()
                         .all(|&(a, b)| s * edge(p[a], p[b], q) >= 0.0);
                     let ray = Vector3::new((q.0 - k.cx) / k.fx, (q.1 - k.cy) / k.fy, 1.0);
-                    let z = n.dot(&tri[0]) / n.dot(&ray);
+                    let iz = ((n.x * ray.x + (n.y * ray.y + n.z)) * (1.0 / n.dot(&tri[0]))) as f32;
                     let i = y * k.width + x;
-                    if inside && z > 0.0 && (z as f32) < depth[i] {
-                        depth[i] = z as f32;
+                    if inside && iz > inv_depth[i] {
+                        inv_depth[i] = iz;
                         face[i] = id as u32;
                     }
                 }
             }
         }
-        (depth, face)
+        (inv_depth, face)
     }
 
     #[test]
@@ -408,11 +464,11 @@ mod tests {
         {
             let mut r = Raster::new(k);
             r.render(k, &faces[..n], None);
-            let (depth, face) = per_pixel(k, &faces[..n]);
+            let (inv_depth, face) = per_pixel(k, &faces[..n]);
             assert_eq!(r.face, face, "{n} faces, {}×{}", k.width, k.height);
             assert_eq!(
-                r.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
-                depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+                r.inv_depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
+                inv_depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
             );
         }
     }

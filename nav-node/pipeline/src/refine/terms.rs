@@ -24,7 +24,7 @@
 //!   image edge is where the depth map's last valid pixel along the normal gives way to the
 //!   background, σ one depth pixel.
 
-use nalgebra::{Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use nav_msgs::ImagePlane;
 
 use super::model::Edge;
@@ -194,6 +194,40 @@ impl Normal {
         self.g += j * (r * w);
     }
 
+    /// Adds the pixels of one depth face of normal `n`, summed in `s` ([`FaceSums`]): the sum
+    /// over them of [`Normal::add`] with j = (n × d, −n), its rotation rows left out
+    /// (zero) with `translation_only`.
+    pub fn add_face(&mut self, n: &Vector3<f64>, s: &FaceSums, translation_only: bool) {
+        let mut h = Matrix6::zeros();
+        let mut g = Vector6::zeros();
+        // translation: Σ w n nᵀ, and −n Σ w r
+        h.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&(n * n.transpose() * s.w));
+        g.fixed_rows_mut::<3>(3).copy_from(&(-n * s.wr));
+        if !translation_only {
+            // rotation: n × d = N d with N = [n]×, so Σ w (Nd)(Nd)ᵀ = N (Σ w d dᵀ) Nᵀ,
+            // Σ w (Nd)(−n)ᵀ = −N (Σ w d) nᵀ and Σ w r N d = N Σ w r d
+            let c = n.cross_matrix();
+            let q = s.wdd;
+            let m = Matrix3::new(q[0], q[1], q[2], q[1], q[3], q[4], q[2], q[4], q[5]);
+            let wd = Vector3::from(s.wd);
+            let wrd = Vector3::from(s.wrd);
+            h.fixed_view_mut::<3, 3>(0, 0)
+                .copy_from(&(c * m * c.transpose()));
+            let cross = -(c * wd) * n.transpose();
+            h.fixed_view_mut::<3, 3>(0, 3).copy_from(&cross);
+            g.fixed_rows_mut::<3>(0).copy_from(&(c * wrd));
+        }
+        let mut k = 0;
+        for a in 0..6 {
+            for b in a..6 {
+                self.upper[k] += h[(a, b)];
+                k += 1;
+            }
+        }
+        self.g += g;
+    }
+
     /// JᵀWJ.
     pub fn h(&self) -> Matrix6<f64> {
         let mut h = Matrix6::zeros();
@@ -243,8 +277,48 @@ fn jacobian(j_omega: Vector3<f64>, j_v: Vector3<f64>) -> Vector6<f64> {
     Vector6::new(j_omega.x, j_omega.y, j_omega.z, j_v.x, j_v.y, j_v.z)
 }
 
+/// One face's share of the depth term, summed over its pixels. Every pixel on a face has the
+/// face's normal n, so its Jacobian (n × d, −n), d = P − t with P the model's point on the
+/// pixel's ray, is linear in d: the face's normal equations follow from the sums of w, w·r,
+/// w·d, w·r·d and w·d·dᵀ ([`Normal::add_face`]). A pixel then costs 14 multiply-adds into
+/// these instead of the 27 entries of its own outer product, and each face's sums go into H
+/// once.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FaceSums {
+    /// Σ w.
+    w: f64,
+    /// Σ w r.
+    wr: f64,
+    /// Σ w d.
+    wd: [f64; 3],
+    /// Σ w r d.
+    wrd: [f64; 3],
+    /// Σ w d dᵀ, upper triangle row by row (xx, xy, xz, yy, yz, zz).
+    wdd: [f64; 6],
+}
+
+impl FaceSums {
+    #[inline]
+    fn add(&mut self, d: &Vector3<f64>, r: f64, w: f64) {
+        self.w += w;
+        self.wr += w * r;
+        let (wd, wrd) = (d * w, d * (w * r));
+        for i in 0..3 {
+            self.wd[i] += wd[i];
+            self.wrd[i] += wrd[i];
+        }
+        self.wdd[0] += wd.x * d.x;
+        self.wdd[1] += wd.x * d.y;
+        self.wdd[2] += wd.x * d.z;
+        self.wdd[3] += wd.y * d.y;
+        self.wdd[4] += wd.y * d.z;
+        self.wdd[5] += wd.z * d.z;
+    }
+}
+
 /// The depth term at the pose whose model faces (camera frame) `raster` was rendered from;
-/// `translation_only` leaves rotation out of its Jacobian.
+/// `translation_only` leaves rotation out of its Jacobian. `sums` holds one [`FaceSums`] per
+/// face, all zero, and is left so.
 #[allow(clippy::too_many_arguments)]
 pub fn depth_term(
     frame: &FrameView<'_>,
@@ -255,13 +329,14 @@ pub fn depth_term(
     sigma_per_m2: f64,
     robust: &Robust,
     translation_only: bool,
+    sums: &mut [FaceSums],
     normal: &mut Normal,
 ) -> TermStats {
     let mut stats = TermStats::default();
     let [x0, x1, y0, y1] = raster.window;
     for y in y0..y1 {
-        // `Pinhole::ray`, its y once a row and its x from the render's table (the same bits)
-        let ray_y = (y as i64 as f64 - raster.k.cy) / raster.k.fy;
+        // `Pinhole::ray` from the render's tables (the same bits)
+        let ray_y = raster.ray_y(y);
         for x in x0..x1 {
             let f = raster.face_at(x as i64, y as i64);
             if f == NO_FACE {
@@ -287,13 +362,15 @@ pub fn depth_term(
                 // the Jacobian at the model's point on this ray, not the measured one: one that
                 // moved with the measurement's noise would correlate with the residual and bias
                 // the rotation (errors in variables)
-                let j_omega = if translation_only {
-                    Vector3::zeros()
-                } else {
-                    n.cross(&(ray * zm - t))
-                };
-                normal.add(&jacobian(j_omega, -n), r, w);
+                sums[f as usize].add(&(ray * zm - t), r, w);
             }
+        }
+    }
+    // each face's sums in face order (a fixed order: the same bits every run)
+    for (s, n) in sums.iter_mut().zip(normals) {
+        if s.w > 0.0 {
+            normal.add_face(n, s, translation_only);
+            *s = FaceSums::default();
         }
     }
     stats
@@ -732,6 +809,43 @@ fn median(v: &mut [f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A face's pixels summed in [`FaceSums`] give the normal equations of each pixel's own
+    /// outer product (to rounding), with and without the rotation rows.
+    #[test]
+    fn a_face_s_sums_give_the_normal_equations_of_its_pixels() {
+        let n = Vector3::new(0.3, -0.5, -0.8).normalize();
+        for translation_only in [false, true] {
+            let (mut each, mut summed) = (Normal::zero(), Normal::zero());
+            let mut sums = FaceSums::default();
+            let mut state = 12345u64;
+            let mut next = || {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            for _ in 0..200 {
+                let d = Vector3::new(next() * 0.3, next() * 0.3, next() * 0.1);
+                let (r, w) = (next() * 0.02, 1000.0 * (1.0 + next()));
+                let j_omega = if translation_only {
+                    Vector3::zeros()
+                } else {
+                    n.cross(&d)
+                };
+                each.add(&jacobian(j_omega, -n), r, w);
+                sums.add(&d, r, w);
+            }
+            summed.add_face(&n, &sums, translation_only);
+            let (a, b) = (each.h(), summed.h());
+            let scale = a.norm();
+            assert!((a - b).norm() < 1e-12 * scale, "H {a} vs {b}");
+            assert!((each.g - summed.g).norm() < 1e-12 * each.g.norm().max(1e-300));
+            if translation_only {
+                assert_eq!(b.fixed_view::<3, 3>(0, 0).norm(), 0.0);
+            }
+        }
+    }
 
     /// On a line the check finds inside the image, every checked lookup succeeds and the
     /// unchecked ones give its bits; random lines, on both sides of the check.
