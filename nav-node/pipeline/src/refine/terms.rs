@@ -355,9 +355,11 @@ pub fn depth_term(
             let zm = raster.depth_at(x, y) as f64;
             let sigma = (n.dot(&ray).abs().max(0.3) * sigma_per_m2 * zm * zm).max(1e-9);
             let r = n.dot(&(p - v0));
-            let zr = r / sigma;
+            // one division a pixel, not two
+            let inv_sigma = 1.0 / sigma;
+            let zr = r * inv_sigma;
             stats.count(zr, robust);
-            let w = robust.weight(zr) / (sigma * sigma);
+            let w = robust.weight(zr) * (inv_sigma * inv_sigma);
             if w > 0.0 {
                 // the Jacobian at the model's point on this ray, not the measured one: one that
                 // moved with the measurement's noise would correlate with the residual and bias
