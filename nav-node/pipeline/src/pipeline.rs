@@ -31,7 +31,8 @@ use crate::tracker::{Outcome, Sequence, Tracker};
 /// `second_start_deg` from the last refined pose carried on (after a failure it gets all the
 /// first left). From there a right start converges in a few; seeds 201–203: 5 kept 0.546° of
 /// the 0.543° with no cap (0.564° with no such start), tracked frames' refine p99 2.6 ms
-/// against 3.2 ms (2.3 ms with none; this session's VM).
+/// against 3.2 ms (2.3 ms with none; that session's VM). Since 2026-12-23 all five are
+/// iterations of both terms ([`Refiner::refine_from_track`]): 0.538°.
 pub const DISAGREEMENT_ITERATIONS: u32 = 5;
 
 /// Why the pipeline could not be built.
@@ -450,7 +451,7 @@ impl Pipeline {
             // only when it passes the fit gate and stays within the gate's correction limits
             // of the network's estimate. It gets what the first left of one refinement's
             // iterations, so that a frame never costs more than one start may (the stage's
-            // worst case); with fewer left than it could converge in, it is not tried. It is
+            // worst case); from the track it may converge in one, so any left is tried. It is
             // tried too when the first passes but ends further from that prediction than
             // `second_start_deg` (a network estimate several degrees off can lead the fit into
             // another minimum that fits about as well), and then the better fit is kept
@@ -464,7 +465,7 @@ impl Pipeline {
                 });
             if (out.status != NAV_REFINE_OK || disagrees)
                 && c.second_start
-                && left >= refiner.min_iterations()
+                && left > 0
                 && self.last_refined
                 && self.tracker.mode() == Mode::Tracking
                 && let Some((rp, tp)) = predicted
@@ -474,7 +475,7 @@ impl Pipeline {
                 } else {
                     left
                 };
-                let second = refiner.refine_limited(frame, rp, tp, limit);
+                let second = refiner.refine_from_track(frame, rp, tp, limit);
                 iterations += second.iterations;
                 let o = c.outlier_sigmas;
                 if second.status == NAV_REFINE_OK

@@ -169,6 +169,9 @@ pub struct Refiner {
     prior_info: Vector6<f64>,
     /// This refinement goes through the coarse stage (set at its first image iteration).
     coarse: bool,
+    /// This refinement's depth-first iterations: [`DEPTH_FIRST_ITERATIONS`], none from the
+    /// track ([`Self::refine_from_track`]).
+    depth_first_n: u32,
 }
 
 /// Grid sizes the refinement works on.
@@ -241,6 +244,7 @@ impl Refiner {
             model,
             prior_info,
             coarse: false,
+            depth_first_n: DEPTH_FIRST_ITERATIONS,
         }
     }
 
@@ -260,7 +264,7 @@ impl Refiner {
 
     /// Whether iteration `it` is one of the depth's first, translation only (both terms on).
     fn depth_first(&self, it: u32) -> bool {
-        self.cfg.depth_term && self.cfg.image_term && it < DEPTH_FIRST_ITERATIONS
+        self.cfg.depth_term && self.cfg.image_term && it < self.depth_first_n
     }
 
     /// Places the model at (r, t): faces, normals and edge ends in the camera frame.
@@ -301,7 +305,7 @@ impl Refiner {
         // says little about rotation, and far from it its associations pull rotation astray;
         // then both terms from a good translation, the edge search range shrinking
         let image_iteration = iteration
-            .checked_sub(DEPTH_FIRST_ITERATIONS * u32::from(cfg.depth_term))
+            .checked_sub(self.depth_first_n * u32::from(cfg.depth_term))
             .filter(|_| cfg.image_term);
         let kd = frame
             .k
@@ -493,7 +497,7 @@ impl Refiner {
         r0: Rotation3<f64>,
         t0: Vector3<f64>,
     ) -> Refined {
-        let first = self.run(frame, (r0, t0), (r0, t0), &mut GreySearch, u32::MAX);
+        let first = self.run(frame, (r0, t0), (r0, t0), &mut GreySearch, u32::MAX, false);
         let tilt = self.cfg.tilt_hypotheses_deg.to_radians();
         if tilt <= 0.0 || first.iterations == 0 {
             return first;
@@ -517,7 +521,14 @@ impl Refiner {
             TILT_HYPOTHESES
         };
         for r in &starts[..n] {
-            let out = self.run(frame, (r0, t0), (*r, first.t), &mut GreySearch, u32::MAX);
+            let out = self.run(
+                frame,
+                (r0, t0),
+                (*r, first.t),
+                &mut GreySearch,
+                u32::MAX,
+                false,
+            );
             iterations += out.iterations;
             let cost = fit_cost(&out, outlier);
             if cost < best_cost {
@@ -538,7 +549,23 @@ impl Refiner {
         t0: Vector3<f64>,
         limit: u32,
     ) -> Refined {
-        self.run(frame, (r0, t0), (r0, t0), &mut GreySearch, limit)
+        self.run(frame, (r0, t0), (r0, t0), &mut GreySearch, limit, false)
+    }
+
+    /// [`Self::refine_limited`] from the last refined pose carried to this frame (the tracker's
+    /// prediction), which is its prior too. Its translation is already the depth's fit, so the
+    /// refinement goes to both terms at once: no centroid shift, no translation-only
+    /// iterations, and it may converge in one iteration. As the pipeline's second start
+    /// (development seeds 201–203 / 204–206, through the pipeline): 0.546° → 0.538° and
+    /// 0.541° → 0.531°; its five iterations are five of both terms, not three.
+    pub fn refine_from_track(
+        &mut self,
+        frame: &FrameView<'_>,
+        r: Rotation3<f64>,
+        t: Vector3<f64>,
+        limit: u32,
+    ) -> Refined {
+        self.run(frame, (r, t), (r, t), &mut GreySearch, limit, true)
     }
 
     /// [`Self::refine`] with another way of locating the image's edges (a test's exact edges).
@@ -549,7 +576,7 @@ impl Refiner {
         t0: Vector3<f64>,
         finder: &mut dyn EdgeFinder,
     ) -> Refined {
-        self.run(frame, (r0, t0), (r0, t0), finder, u32::MAX)
+        self.run(frame, (r0, t0), (r0, t0), finder, u32::MAX, false)
     }
 
     /// The refinement proper, for every entry point (never inlined: `deploy/instructions.sh`
@@ -563,6 +590,7 @@ impl Refiner {
         start: (Rotation3<f64>, Vector3<f64>),
         finder: &mut dyn EdgeFinder,
         limit: u32,
+        from_track: bool,
     ) -> Refined {
         let mut out = Refined {
             status: NAV_REFINE_DEGENERATE,
@@ -581,7 +609,14 @@ impl Refiner {
             return out;
         }
         let (mut r, mut t) = start;
-        if self.cfg.depth_term {
+        // from the track, the translation is already the depth's fit: no centroid shift, no
+        // translation-only iterations
+        self.depth_first_n = if from_track {
+            0
+        } else {
+            DEPTH_FIRST_ITERATIONS
+        };
+        if self.cfg.depth_term && !from_track {
             t += self.centroid_shift(frame, &r, &t);
         }
         let mut converged = false;
@@ -621,7 +656,7 @@ impl Refiner {
             t += v;
             // converged only once every term is in, the grey levels locating every edge
             let all_terms = !(self.cfg.image_term && self.cfg.depth_term)
-                || it >= DEPTH_FIRST_ITERATIONS + self.coarse_iterations();
+                || it >= self.depth_first_n + self.coarse_iterations();
             let chi2 = (step.transpose() * h * step)[(0, 0)];
             out.last_step_chi2 = chi2;
             if all_terms && chi2 < CONVERGED_CHI2 {
@@ -1346,7 +1381,7 @@ mod tests {
 
     #[test]
     fn the_depth_first_iterations_keep_a_start_s_rotation_and_not_the_prior_s() {
-        // a start other than the prior (a tilted hypothesis, the last refined pose) 2° from the
+        // a start other than the prior (a tilted hypothesis) 2° from the
         // truth, the prior 8° off the other way: the depth's first iterations move translation
         // only; they must not carry the rotation 3° an iteration back to the prior
         let model = cuboid(0.07, 0.05, 0.04);
@@ -1363,15 +1398,54 @@ mod tests {
             start,
             &mut GreySearch,
             DEPTH_FIRST_ITERATIONS,
+            false,
         );
         assert_eq!(held.iterations, DEPTH_FIRST_ITERATIONS, "{held:?}");
         assert_eq!(held.r, start.0, "{held:?}");
         // and from there the whole refinement converges to the truth, not to the prior
-        let out = refiner.run(&view(&h, &b), prior, start, &mut GreySearch, u32::MAX);
+        let out = refiner.run(
+            &view(&h, &b),
+            prior,
+            start,
+            &mut GreySearch,
+            u32::MAX,
+            false,
+        );
         assert_eq!(out.status, NAV_REFINE_OK, "{out:?}");
         assert!(
             so3::angle_between(&out.r, &r).to_degrees() < 0.05,
             "{out:?}"
+        );
+    }
+
+    #[test]
+    fn a_start_from_the_track_moves_rotation_from_its_first_iteration_and_converges() {
+        // the last refined pose carried on, 1.5° and 3 mm off: no translation-only iterations
+        // (a start from the network's estimate holds its rotation through two)
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (h, b) = frame(&model, &r, &t, true, true);
+        let mut c = cfg(true, true);
+        (c.prior_sigma_rot_deg, c.prior_sigma_t_m) = ([5.0; 3], [0.05; 3]);
+        let r1 = so3::exp(&(Vector3::new(1.0, -0.5, 0.3).normalize() * 1.5f64.to_radians())) * r;
+        let t1 = t + Vector3::new(0.002, -0.001, 0.002);
+        let mut refiner = Refiner::new(c, model, GRIDS);
+        let held = refiner.refine_limited(&view(&h, &b), r1, t1, 1);
+        assert_eq!(held.r, r1, "{held:?}");
+        let moved = refiner.refine_from_track(&view(&h, &b), r1, t1, 1);
+        assert!(so3::angle_between(&moved.r, &r) < so3::angle_between(&r1, &r));
+        let out = refiner.refine_from_track(&view(&h, &b), r1, t1, 5);
+        assert_eq!(out.status, NAV_REFINE_OK, "{out:?}");
+        assert!(out.iterations <= 5, "{out:?}");
+        assert!(
+            so3::angle_between(&out.r, &r).to_degrees() < 0.05,
+            "{out:?}"
+        );
+        assert!((out.t - t).norm() < 2e-4, "{out:?}");
+        let from_estimate = refiner.refine(&view(&h, &b), r1, t1);
+        assert!(
+            out.iterations < from_estimate.iterations,
+            "{out:?} {from_estimate:?}"
         );
     }
 
