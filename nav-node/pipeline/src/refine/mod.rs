@@ -1381,9 +1381,9 @@ mod tests {
 
     #[test]
     fn the_depth_first_iterations_keep_a_start_s_rotation_and_not_the_prior_s() {
-        // a start other than the prior (a tilted hypothesis) 2° from the
-        // truth, the prior 8° off the other way: the depth's first iterations move translation
-        // only; they must not carry the rotation 3° an iteration back to the prior
+        // a start other than the prior (a tilted hypothesis) 2° from the truth, the prior 8° off
+        // the other way: the depth's first iterations move translation only; they must not
+        // carry the rotation 3° an iteration back to the prior
         let model = cuboid(0.07, 0.05, 0.04);
         let (r, t) = truth();
         let (h, b) = frame(&model, &r, &t, true, true);
