@@ -20,7 +20,6 @@ mod common;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Rotation3, Vector3};
 use nav_pipeline::config::RefineConfig;
-use nav_pipeline::refine::model::TargetModel;
 use nav_pipeline::refine::terms::FrameView;
 use nav_pipeline::refine::{Grids, Refiner};
 use nav_pipeline::so3;
@@ -67,12 +66,7 @@ fn cases(kind: ScenarioKind, seed: u64, rc: &RefineConfig) -> Vec<Case> {
 fn bench(c: &mut Criterion) {
     let cfg = common::config();
     let manifest = common::manifest();
-    let target = manifest
-        .target
-        .as_ref()
-        .expect("the flight model has a target");
-    let model =
-        TargetModel::load(&manifest.resolve(&target.file), cfg.refine.crease_angle_deg).unwrap();
+    let model = common::target_model(&cfg, &manifest);
     for (kind, seed) in [
         (ScenarioKind::Approach, 1),
         (ScenarioKind::ApproachEarth, 1),

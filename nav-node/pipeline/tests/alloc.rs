@@ -8,7 +8,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use nalgebra::Vector3;
 use nav_pipeline::inference::Stage;
-use nav_pipeline::refine::model::TargetModel;
 use nav_pipeline::refine::terms::FrameView;
 use nav_pipeline::refine::{Grids, Refiner};
 use nav_pipeline::{Pipeline, so3};
@@ -158,9 +157,7 @@ fn per_frame_allocations_are_constant_and_all_tracts() {
     let (i, pose) = last_refined.unwrap();
     let (h, b) = &rendered[i];
     let (rot, t) = (so3::rotation_from_row_major(&pose.r), Vector3::from(pose.t));
-    let target = manifest.target.as_ref().unwrap();
-    let model =
-        TargetModel::load(&manifest.resolve(&target.file), cfg.refine.crease_angle_deg).unwrap();
+    let model = common::target_model(&cfg, &manifest);
     let grids = Grids {
         rgb: (h.rgb.width as usize, h.rgb.height as usize),
         depth: (h.depth.width as usize, h.depth.height as usize),

@@ -7,7 +7,6 @@ mod common;
 
 use nalgebra::Vector3;
 use nav_msgs::*;
-use nav_pipeline::refine::model::TargetModel;
 use nav_pipeline::refine::terms::FrameView;
 use nav_pipeline::refine::{Grids, Refiner};
 use nav_pipeline::so3;
@@ -40,12 +39,7 @@ impl Directions {
 fn acquisition_widens_the_basin_from_ten_degrees_and_ten_centimetres() {
     let cfg = common::config();
     let manifest = common::manifest();
-    let target = manifest
-        .target
-        .as_ref()
-        .expect("the flight model has a target");
-    let model =
-        TargetModel::load(&manifest.resolve(&target.file), cfg.refine.crease_angle_deg).unwrap();
+    let model = common::target_model(&cfg, &manifest);
     let (deg, m) = (10.0, 0.10);
     let mut rc = cfg.refine;
     // the start's error is the prior's here, as in the basin's measurement

@@ -7,6 +7,7 @@ use std::path::Path;
 use nav_msgs::FrameHeader;
 use nav_pipeline::PipelineConfig;
 use nav_pipeline::manifest::Manifest;
+use nav_pipeline::refine::model::TargetModel;
 use nav_recording::source::{FrameSource, next_owned_frame};
 
 /// A frame as the node receives it.
@@ -31,6 +32,15 @@ pub fn manifest() -> Manifest {
     .unwrap();
     m.verify_files().unwrap();
     m
+}
+
+/// The flight model's target model, loaded as the pipeline does with `cfg`'s crease angle.
+pub fn target_model(cfg: &PipelineConfig, manifest: &Manifest) -> TargetModel {
+    let target = manifest
+        .target
+        .as_ref()
+        .expect("the flight model has a target");
+    TargetModel::load(&manifest.resolve(&target.file), cfg.refine.crease_angle_deg).unwrap()
 }
 
 /// Every frame of `source`, owned.
