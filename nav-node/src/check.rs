@@ -105,7 +105,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     if r.enabled {
         outln!(
             "refine     on: {}{}{}; {} iterations at most{}; depth σ {} m·z², edges σ {} px ({} px at creases) searched ±{} px every {} px; \
-             fit gate ≥ {} depth / ≥ {} edge inliers, RMS ≤ {}σ, correction ≤ {}° / {} m; network prior σ {:?}° (× {} in the fit) {:?} m; \
+             fit gate ≥ {} depth / ≥ {} edge inliers, RMS ≤ {}σ, measured depth left uncovered ≤ {} %, correction ≤ {}° / {} m; network prior σ {:?}° (× {} in the fit) {:?} m; \
              covariance × {} + floor {}° / {} m",
             if r.depth_term { "depth" } else { "" },
             if r.image_term {
@@ -158,6 +158,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
             r.min_depth_inliers,
             r.min_edge_inliers,
             r.max_rms_sigmas,
+            100.0 * r.max_unexplained_fraction,
             r.max_correction_deg,
             r.max_correction_m,
             r.prior_sigma_rot_deg,

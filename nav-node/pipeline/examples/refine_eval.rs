@@ -78,7 +78,7 @@ fn nees(r: &Rotation3<f64>, t: &Vector3<f64>, c: &[[f64; 6]; 6], truth: &Pose) -
 
 /// One term's figures in a diagnostic line.
 fn term_json(s: &TermStats) -> serde_json::Value {
-    serde_json::json!({"samples": s.samples, "inliers": s.inliers, "rms": s.rms()})
+    serde_json::json!({"samples": s.samples, "inliers": s.inliers, "rms": s.rms(), "unexplained": s.unexplained})
 }
 
 /// A small deterministic generator (xorshift), for the perturbations.
@@ -339,7 +339,7 @@ fn pipeline(cfg: &PipelineConfig, manifest: &Manifest, recs: &[String]) -> anyho
                         "{}",
                         serde_json::json!({
                             "diag": "pipeline", "rec": rec, "seq": pose.seq, "mode": pose.mode,
-                            "status": pose.refine_status, "e_q_deg": eq, "e_t_m": (t - truth.translation).norm(),
+                            "status": pose.refine_status, "e_q_deg": eq, "nees": nees(&r, &t, &pose.covariance, &truth), "e_t_m": (t - truth.translation).norm(), "err_t_m": (t - truth.translation).as_slice(), "sigma": (0..6).map(|i| pose.covariance[i][i].sqrt()).collect::<Vec<f64>>(),
                             // the rotation error as a vector in the camera frame, °
                             "err_rot_deg": so3::log(&(truth.rotation * r.inverse())).map(f64::to_degrees).as_slice(),
                             "network_e_q_deg": network_e_q.get(acc_index).copied().unwrap_or(f64::NAN),

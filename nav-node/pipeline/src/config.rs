@@ -210,6 +210,11 @@ pub struct RefineConfig {
     pub min_edge_inliers: u32,
     /// Fit gate: RMS of the inliers' normalised residuals at most, per term.
     pub max_rms_sigmas: f64,
+    /// Fit gate: measured depth around the model's render that the refined pose leaves
+    /// uncovered, as a fraction of the depth pixels it covers and those, at most (a pose that
+    /// keeps its own pixels on the surface but leaves part of the target bare: one shifted or
+    /// tilted into another minimum).
+    pub max_unexplained_fraction: f64,
     /// Fit gate: rotation correction of the network's estimate at most, deg.
     pub max_correction_deg: f64,
     /// Fit gate: translation correction at most, m.
@@ -247,6 +252,13 @@ impl RefineConfig {
                 key: "refine.tilt_hypotheses_deg",
                 value: self.tilt_hypotheses_deg.to_string(),
                 rule: "must be 0..=30 (0: none)",
+            });
+        }
+        if !(self.max_unexplained_fraction > 0.0 && self.max_unexplained_fraction <= 1.0) {
+            return Err(ValueError {
+                key: "refine.max_unexplained_fraction",
+                value: self.max_unexplained_fraction.to_string(),
+                rule: "must be in (0, 1] (1: no limit)",
             });
         }
         if self.enabled && !self.depth_term && !self.image_term {
@@ -337,6 +349,7 @@ impl Default for RefineConfig {
             min_depth_inliers: 150,
             min_edge_inliers: 40,
             max_rms_sigmas: 2.5,
+            max_unexplained_fraction: 0.07,
             max_correction_deg: 12.0,
             max_correction_m: 0.12,
             covariance_scale: 1.0,

@@ -30,7 +30,9 @@
 //! taken (without it such a fit ran to the iteration limit and failed as not converged).
 //!
 //! A fit gate decides whether the refined pose is published: enough inliers per term, residuals
-//! that fit their noise, a correction of plausible size, convergence. Otherwise the network's
+//! that fit their noise, little measured depth left uncovered by the model (a pose in another
+//! minimum keeps its own pixels on the surface and leaves part of the target bare), a
+//! correction of plausible size, convergence. Otherwise the network's
 //! pose is published with the network's covariance and the reason (`NAV_REFINE_*`).
 
 pub mod model;
@@ -75,6 +77,9 @@ const CONVERGED_CHI2: f64 = 1.0;
 /// The depth term's weight against the image term's in [`fit_cost`] (seed 201, 10° starts:
 /// 1, 2 and 4 converged within 1 % of each other).
 const DEPTH_COST_WEIGHT: f64 = 2.0;
+/// How far beyond the model's render, px of the depth map, [`terms::unexplained_depth`] looks
+/// for measured surface it leaves uncovered (2, 4 and 8 gave the same poses, seeds 201–206).
+const UNEXPLAINED_MARGIN_PX: usize = 2;
 /// Starts of an acquisition besides the first: its result tilted both ways about camera x, y.
 const TILT_HYPOTHESES: usize = 4;
 /// An acquisition whose first start ended further than this from the network's estimate (χ²
@@ -132,15 +137,18 @@ pub fn network_covariance(c: &RefineConfig) -> [[f64; 6]; 6] {
 /// How well a finished refinement fits its frame, to choose between starts (lower is better;
 /// infinite unless it passed the fit gate): per term, the mean over its samples of the squared
 /// normalised residual truncated at the outlier threshold, so that an edge point or a depth
-/// pixel a wrong pose does not find costs as much as an outlier; the depth's mean weighted by
-/// [`DEPTH_COST_WEIGHT`]. A mean, not a sum, because starts see different parts of the model.
+/// pixel a wrong pose does not find costs as much as an outlier, and so does a measured depth
+/// pixel the pose leaves uncovered ([`TermStats::unexplained`]: counted among the depth's
+/// samples); the depth's mean weighted by [`DEPTH_COST_WEIGHT`]. A mean, not a sum, because
+/// starts see different parts of the model.
 pub fn fit_cost(out: &Refined, outlier_sigmas: f64) -> f64 {
     if out.status != NAV_REFINE_OK {
         return f64::INFINITY;
     }
     let truncated = |s: &TermStats| {
-        let missed = f64::from(s.samples.saturating_sub(s.inliers));
-        (s.sum_sq + missed * outlier_sigmas * outlier_sigmas) / f64::from(s.samples.max(1))
+        let missed = f64::from(s.samples.saturating_sub(s.inliers) + s.unexplained);
+        (s.sum_sq + missed * outlier_sigmas * outlier_sigmas)
+            / f64::from((s.samples + s.unexplained).max(1))
     };
     truncated(&out.edges) + DEPTH_COST_WEIGHT * truncated(&out.depth)
 }
@@ -681,7 +689,12 @@ impl Refiner {
             previous = all_terms.then_some(applied);
             it += 1;
         }
-        let (normal, depth, edges) = last;
+        let (normal, mut depth, edges) = last;
+        if self.cfg.depth_term {
+            // the last linearisation's render: the pose its depth figures are of
+            depth.unexplained =
+                terms::unexplained_depth(frame, &self.depth_raster, UNEXPLAINED_MARGIN_PX);
+        }
         out.coarse = self.coarse;
         (out.r, out.t) = (r, t);
         (out.depth, out.edges) = (depth, edges);
@@ -798,6 +811,14 @@ impl Refiner {
         }
         if (c.depth_term && depth.rms() > c.max_rms_sigmas)
             || (c.image_term && edges.rms() > c.max_rms_sigmas)
+        {
+            return NAV_REFINE_RESIDUALS;
+        }
+        // measured surface the pose leaves uncovered: the depth's residuals where the model
+        // is not (see [`terms::unexplained_depth`])
+        if c.depth_term
+            && f64::from(depth.unexplained)
+                > c.max_unexplained_fraction * f64::from(depth.samples + depth.unexplained)
         {
             return NAV_REFINE_RESIDUALS;
         }
@@ -1570,6 +1591,81 @@ mod tests {
         let mut h = measured(&[e(0), e(1), e(2), e(3), e(4), e(5)]);
         h[(2, 2)] = f64::NAN;
         assert!(!refiner.measures_enough_directions(&h));
+    }
+
+    #[test]
+    fn measured_depth_the_pose_leaves_uncovered_is_counted_and_costs_a_start() {
+        let model = cuboid(0.07, 0.05, 0.04);
+        let (r, t) = truth();
+        let (h, b) = frame(&model, &r, &t, false, true);
+        let mut refiner = Refiner::new(cfg(true, true), model, GRIDS);
+        let kd = k().scaled_to(DW, DH);
+        let mut uncovered = |r: &Rotation3<f64>, t: &Vector3<f64>| {
+            refiner.place(r, t);
+            refiner
+                .depth_raster
+                .render(kd, &refiner.faces_cam, Some(&refiner.drawn));
+            terms::unexplained_depth(&view(&h, &b), &refiner.depth_raster, 2)
+        };
+        // at the truth the model covers every measured pixel (the same render made them)
+        assert_eq!(uncovered(&r, &t), 0);
+        // 1 cm sideways at 1.3 m is about 5 depth pixels: a strip of the box's side left bare
+        let moved = uncovered(&r, &(t + Vector3::new(0.01, 0.0, 0.0)));
+        assert!(moved > 100, "{moved} pixels uncovered");
+        // and a start that leaves them costs more than one that fits as well and does not
+        let mut a = Refined {
+            status: NAV_REFINE_OK,
+            r,
+            t,
+            covariance: [[0.0; 6]; 6],
+            iterations: 5,
+            starts: 1,
+            depth: TermStats {
+                samples: 1000,
+                inliers: 1000,
+                sum_sq: 900.0,
+                unexplained: 0,
+            },
+            edges: TermStats {
+                samples: 100,
+                inliers: 100,
+                sum_sq: 90.0,
+                unexplained: 0,
+            },
+            last_step_chi2: 0.1,
+            coarse: false,
+        };
+        let covered = fit_cost(&a, 4.0);
+        a.depth.unexplained = 100;
+        assert!(fit_cost(&a, 4.0) > covered + 1.0);
+    }
+
+    #[test]
+    fn a_model_that_leaves_part_of_the_measured_target_bare_fails_the_fit_gate() {
+        // the frame shows a box 5 cm longer and 3 cm wider than the model: the model's faces fit the
+        // measured surface they land on, and the rest of the box is no face of it
+        let (r, t) = truth();
+        let (h, b) = frame(&cuboid(0.12, 0.08, 0.04), &r, &t, false, true);
+        let c = cfg(true, false);
+        let mut refiner = Refiner::new(c, cuboid(0.07, 0.05, 0.04), GRIDS);
+        let out = refiner.refine(&view(&h, &b), r, t);
+        let d = out.depth;
+        assert_eq!(out.status, NAV_REFINE_RESIDUALS, "{out:?}");
+        assert!(
+            f64::from(d.unexplained)
+                > c.max_unexplained_fraction * f64::from(d.samples + d.unexplained),
+            "{d:?}"
+        );
+        // that limit, and nothing else, is what fails it
+        let loose = RefineConfig {
+            max_unexplained_fraction: 1.0,
+            ..c
+        };
+        let mut unlimited = Refiner::new(loose, cuboid(0.07, 0.05, 0.04), GRIDS);
+        assert_eq!(unlimited.refine(&view(&h, &b), r, t).status, NAV_REFINE_OK);
+        // the same frame of the model's own box passes
+        let (h, b) = frame(&cuboid(0.07, 0.05, 0.04), &r, &t, false, true);
+        assert_eq!(refiner.refine(&view(&h, &b), r, t).status, NAV_REFINE_OK);
     }
 
     #[test]

@@ -253,6 +253,9 @@ pub struct TermStats {
     pub inliers: u32,
     /// Sum of the inliers' squared normalised residuals.
     pub sum_sq: f64,
+    /// The depth term's only: valid depth pixels around the model's render that it does not
+    /// cover ([`unexplained_depth`]), at the end of a refinement (0 before).
+    pub unexplained: u32,
 }
 
 impl TermStats {
@@ -376,6 +379,32 @@ pub fn depth_term(
         }
     }
     stats
+}
+
+/// The valid depth pixels in `raster`'s last window, widened by `margin` px each side, on
+/// which the model drawn there has no face: measured surface the pose does not explain. The
+/// background gives a range sensor no depth (DESIGN §1), so at the right pose these are only
+/// the few noisy pixels along the target's border; a pose that leaves part of the target
+/// uncovered adds that part. The depth term itself looks only at the model's pixels, so that a
+/// shifted or tilted pose which keeps its own pixels on the surface costs it nothing.
+pub fn unexplained_depth(frame: &FrameView<'_>, raster: &Raster, margin: usize) -> u32 {
+    let [x0, x1, y0, y1] = raster.window;
+    if x0 >= x1 || y0 >= y1 {
+        return 0;
+    }
+    let w = raster.k.width.min(frame.depth.width as usize);
+    let h = raster.k.height.min(frame.depth.height as usize);
+    let (x0, x1) = (x0.saturating_sub(margin), (x1 + margin).min(w));
+    let (y0, y1) = (y0.saturating_sub(margin), (y1 + margin).min(h));
+    let mut n = 0;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            if raster.face_at(x as i64, y as i64) == NO_FACE && frame.depth_at(x, y) > 0.0 {
+                n += 1;
+            }
+        }
+    }
+    n
 }
 
 /// Settings of the image term for one iteration.
