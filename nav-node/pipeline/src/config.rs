@@ -352,9 +352,9 @@ impl Default for RefineConfig {
             max_unexplained_fraction: 0.07,
             max_correction_deg: 12.0,
             max_correction_m: 0.12,
-            covariance_scale: 1.0,
+            covariance_scale: 0.6,
             covariance_floor_rot_deg: 0.2,
-            covariance_floor_t_m: 0.0005,
+            covariance_floor_t_m: 0.00025,
         }
     }
 }
