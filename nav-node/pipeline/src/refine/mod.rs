@@ -74,9 +74,16 @@ const DEPTH_FIRST_ITERATIONS: u32 = 2;
 /// (a fifth of a standard deviation in the information metric). Steps along a weakly observed
 /// direction then stop early, as they should: they are within the covariance published.
 const CONVERGED_CHI2: f64 = 1.0;
-/// The depth term's weight against the image term's in [`fit_cost`] (seed 201, 10° starts:
-/// 1, 2 and 4 converged within 1 % of each other).
-const DEPTH_COST_WEIGHT: f64 = 2.0;
+/// The depth term's weight against the image term's in [`fit_cost`]. Each term's cost is a
+/// mean, and the depth has 5–8 times as many samples as the edges (at 1–2.5 m), so at 2 a depth
+/// pixel's misfit counted for less than an edge sample's, and a start into another minimum that
+/// found a few more edges won against one that fitted the depth far better. Development seeds
+/// through the pipeline (`refine_eval pipeline`, five scenarios, with
+/// [`terms::unexplained_depth`]): 2 / 4 / 8 / 16 gave 0.531° / 0.530° / 0.530° / 0.530° on
+/// 201–203 and 0.520° / 0.520° / 0.518° / 0.520° on 204–206; basin from 10° / 10 cm at 8: 99.1 %
+/// and 98.7 % (99.0 % and 98.7 % at 2). Until 2026-12-23 it was 2 (seed 201, 10° starts: 1, 2
+/// and 4 converged within 1 % of each other).
+const DEPTH_COST_WEIGHT: f64 = 8.0;
 /// How far beyond the model's render, px of the depth map, [`terms::unexplained_depth`] looks
 /// for measured surface it leaves uncovered (2, 4 and 8 gave the same poses, seeds 201–206).
 const UNEXPLAINED_MARGIN_PX: usize = 2;
