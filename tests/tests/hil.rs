@@ -41,9 +41,10 @@ fn metrics(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
 
-/// With refinement the committed flight model reaches 1.47° and e_t 0.0007 on this short held-out
+/// With refinement the committed flight model reaches 1.30° and e_t 0.0007 on this short held-out
 /// run (seed 41, 40 frames, the far start of the approach: every pose refined; the run is
-/// deterministic). It was 1.05° / 0.0006 before the fit's rotation prior was widened 4× and the
+/// deterministic). It was 1.47° / 0.0007 before measured depth left uncovered counted in the fit
+/// cost and gate and the depth's weight in that cost went 2 → 8 (2026-12-23); 1.05° / 0.0006 before the fit's rotation prior was widened 4× and the
 /// second start tried on a disagreement (1.03° with the prior as measured, 1.23° without that
 /// trigger): the small, far target of the approach's start is where the network's prior is worth
 /// most, while over whole runs of the development seeds the two gain (approach 0.507° →
