@@ -213,7 +213,8 @@ pub struct RefineConfig {
     /// Fit gate: measured depth around the model's render that the refined pose leaves
     /// uncovered, as a fraction of the depth pixels it covers and those, at most (a pose that
     /// keeps its own pixels on the surface but leaves part of the target bare: one shifted or
-    /// tilted into another minimum).
+    /// tilted into another minimum). It counts on a background that gives no depth; where
+    /// something else near the target does (a fixture in a lab), 1 turns the limit off.
     pub max_unexplained_fraction: f64,
     /// Fit gate: rotation correction of the network's estimate at most, deg.
     pub max_correction_deg: f64,
