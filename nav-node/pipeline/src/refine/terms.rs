@@ -383,10 +383,11 @@ pub fn depth_term(
 
 /// The valid depth pixels in `raster`'s last window, widened by `margin` px each side, on
 /// which the model drawn there has no face: measured surface the pose does not explain. The
-/// background is beyond a range sensor's reach and gives no depth (as the outer contour's search
-/// assumes too), so at the right pose these are only the few noisy pixels along the target's
-/// border; a pose that leaves part of the target uncovered adds that part. The depth term itself looks only at the model's pixels, so that a
-/// shifted or tilted pose which keeps its own pixels on the surface costs it nothing.
+/// background is beyond a range sensor's reach and gives no depth (as the outer contour's
+/// search assumes too), so at the right pose these are only the few noisy pixels along the
+/// target's border; a pose that leaves part of the target uncovered adds that part. The depth
+/// term itself looks only at the model's pixels, so that a shifted or tilted pose which keeps
+/// its own pixels on the surface costs it nothing.
 pub fn unexplained_depth(frame: &FrameView<'_>, raster: &Raster, margin: usize) -> u32 {
     let [x0, x1, y0, y1] = raster.window;
     if x0 >= x1 || y0 >= y1 {
