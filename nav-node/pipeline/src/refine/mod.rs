@@ -1649,8 +1649,8 @@ mod tests {
 
     #[test]
     fn a_model_that_leaves_part_of_the_measured_target_bare_fails_the_fit_gate() {
-        // the frame shows a box 5 cm longer and 3 cm wider than the model: the model's faces fit the
-        // measured surface they land on, and the rest of the box is no face of it
+        // the frame shows a box 5 cm longer and 3 cm wider than the model: the model's faces
+        // fit the measured surface they land on, and the rest of the box is no face of it
         let (r, t) = truth();
         let (h, b) = frame(&cuboid(0.12, 0.08, 0.04), &r, &t, false, true);
         let c = cfg(true, false);
