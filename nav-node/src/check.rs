@@ -158,7 +158,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
             r.min_depth_inliers,
             r.min_edge_inliers,
             r.max_rms_sigmas,
-            100.0 * r.max_unexplained_fraction,
+            (1000.0 * r.max_unexplained_fraction).round() / 10.0,
             r.max_correction_deg,
             r.max_correction_m,
             r.prior_sigma_rot_deg,

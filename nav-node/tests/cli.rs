@@ -84,6 +84,8 @@ fn check_prints_the_resolved_setup_and_the_budget() {
         "budget",
         "total",
         "margin to the deadline",
+        // the fit gate's limits, the uncovered depth's as a plain percentage
+        "measured depth left uncovered ≤ 7 %",
     ] {
         assert!(out.contains(needle), "`{needle}` not in:\n{out}");
     }
