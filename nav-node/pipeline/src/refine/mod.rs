@@ -481,8 +481,9 @@ impl Refiner {
         self.cfg.max_iterations + self.cfg.contour_iterations
     }
 
-    /// The fewest iterations in which a refinement can converge (the depth's first iterations
-    /// come before convergence is looked at).
+    /// The fewest iterations in which a refinement from the network's estimate can converge
+    /// (the depth's first iterations come before convergence is looked at); one from the track
+    /// ([`Self::refine_from_track`]) has none of those and may converge in one.
     pub fn min_iterations(&self) -> u32 {
         1 + DEPTH_FIRST_ITERATIONS * u32::from(self.cfg.depth_term && self.cfg.image_term)
     }
@@ -697,8 +698,9 @@ impl Refiner {
             it += 1;
         }
         let (normal, mut depth, edges) = last;
-        if self.cfg.depth_term {
-            // the last linearisation's render: the pose its depth figures are of
+        if self.cfg.depth_term && out.iterations > 0 {
+            // the last linearisation's render: the pose its depth figures are of (with no
+            // iteration run, the z-buffer is another refinement's)
             depth.unexplained =
                 terms::unexplained_depth(frame, &self.depth_raster, UNEXPLAINED_MARGIN_PX);
         }
