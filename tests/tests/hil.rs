@@ -44,13 +44,13 @@ fn metrics(out: &Path) -> serde_json::Value {
 /// With refinement the committed flight model reaches 1.30° and e_t 0.0007 on this short held-out
 /// run (seed 41, 40 frames, the far start of the approach: every pose refined; the run is
 /// deterministic). It was 1.47° / 0.0007 before measured depth left uncovered counted in the fit
-/// cost and gate and the depth's weight in that cost went 2 → 8 (2026-12-23); 1.05° / 0.0006 before the fit's rotation prior was widened 4× and the
-/// second start tried on a disagreement (1.03° with the prior as measured, 1.23° without that
-/// trigger): the small, far target of the approach's start is where the network's prior is worth
-/// most, while over whole runs of the development seeds the two gain (approach 0.507° →
-/// 0.479°, the five scenarios 0.607° → 0.546°). It was 1.43° / 0.0011 and 97.5 % before the
-/// start's rotation was held through
-/// the depth's first iterations, the edge search narrowed, creases given twice the silhouettes'
+/// cost and gate and the depth's weight in that cost went 2 → 8 (2026-12-23); 1.05° / 0.0006
+/// before the fit's rotation prior was widened 4× and the second start tried on a disagreement
+/// (1.03° with the prior as measured, 1.23° without that trigger): the small, far target of the
+/// approach's start is where the network's prior is worth most, while over whole runs of the
+/// development seeds the two gain (approach 0.507° → 0.479°, the five scenarios 0.607° →
+/// 0.546°). It was 1.43° / 0.0011 and 97.5 % before the start's rotation was held through the
+/// depth's first iterations, the edge search narrowed, creases given twice the silhouettes'
 /// σ and the prior remeasured; 1.81° / 0.0041 and 45 % before a direction of the pose could be
 /// left to the prior; the network alone 2.55° / 0.0100. The bounds leave room for float
 /// differences between CPUs, not for a regression of the chain: losing the refinement fails the

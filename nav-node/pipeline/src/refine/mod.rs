@@ -71,8 +71,10 @@ const PRIOR_ONLY_DIRECTIONS: usize = 1;
 /// Iterations with the depth term alone (translation only) before the image term joins.
 const DEPTH_FIRST_ITERATIONS: u32 = 2;
 /// Converged when a step is small against the estimate's own uncertainty: δᵀHδ below this
-/// (a fifth of a standard deviation in the information metric). Steps along a weakly observed
-/// direction then stop early, as they should: they are within the covariance published.
+/// (a step of less than one standard deviation in the information metric). Steps along a weakly
+/// observed direction then stop early, as they should: they are within the covariance
+/// published. 2, 3 and 4 were measured and not kept (deploy/README.md, "The stage's cost per
+/// tracked frame").
 const CONVERGED_CHI2: f64 = 1.0;
 /// The depth term's weight against the image term's in [`fit_cost`]. Each term's cost is a
 /// mean, and the depth has 5–8 times as many samples as the edges (at 1–2.5 m), so at 2 a depth
@@ -825,10 +827,7 @@ impl Refiner {
         }
         // measured surface the pose leaves uncovered: the depth's residuals where the model
         // is not (see [`terms::unexplained_depth`])
-        if c.depth_term
-            && f64::from(depth.unexplained)
-                > c.max_unexplained_fraction * f64::from(depth.samples + depth.unexplained)
-        {
+        if c.depth_term && depth.uncovered_more_than(c.max_unexplained_fraction) {
             return NAV_REFINE_RESIDUALS;
         }
         let angle = so3::angle_between(refined.0, start.0).to_degrees();
@@ -1660,11 +1659,7 @@ mod tests {
         let out = refiner.refine(&view(&h, &b), r, t);
         let d = out.depth;
         assert_eq!(out.status, NAV_REFINE_RESIDUALS, "{out:?}");
-        assert!(
-            f64::from(d.unexplained)
-                > c.max_unexplained_fraction * f64::from(d.samples + d.unexplained),
-            "{d:?}"
-        );
+        assert!(d.uncovered_more_than(c.max_unexplained_fraction), "{d:?}");
         // that limit, and nothing else, is what fails it
         let loose = RefineConfig {
             max_unexplained_fraction: 1.0,

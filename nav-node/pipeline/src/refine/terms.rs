@@ -268,6 +268,13 @@ impl TermStats {
         }
     }
 
+    /// Whether the pose leaves more than `fraction` of the measured depth around it uncovered:
+    /// [`Self::unexplained`] against those pixels and the ones on the model
+    /// ([`Self::samples`]), the fit gate's `max_unexplained_fraction`.
+    pub fn uncovered_more_than(&self, fraction: f64) -> bool {
+        f64::from(self.unexplained) > fraction * f64::from(self.samples + self.unexplained)
+    }
+
     fn count(&mut self, z: f64, robust: &Robust) {
         if z.abs() <= robust.outlier {
             self.inliers += 1;
