@@ -39,6 +39,8 @@ pub mod model;
 pub mod raster;
 pub mod terms;
 
+use std::collections::BTreeMap;
+
 use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
 use nav_msgs::*;
 
@@ -162,11 +164,48 @@ pub fn fit_cost(out: &Refined, outlier_sigmas: f64) -> f64 {
     truncated(&out.edges) + DEPTH_COST_WEIGHT * truncated(&out.depth)
 }
 
+/// The model's distinct vertex positions (faces' corners and edges' ends, welded by their
+/// bits), and per face and per edge the index of each of its corners or ends among them.
+#[derive(Debug)]
+struct Welded {
+    vertices: Vec<Vector3<f64>>,
+    faces: Vec<[u32; 3]>,
+    edges: Vec<[u32; 2]>,
+}
+
+impl Welded {
+    fn new(model: &TargetModel) -> Self {
+        let mut ids: BTreeMap<[u64; 3], u32> = BTreeMap::new();
+        let mut vertices = Vec::new();
+        let mut id = |p: &Vector3<f64>| {
+            *ids.entry([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
+                .or_insert_with(|| {
+                    vertices.push(*p);
+                    (vertices.len() - 1) as u32
+                })
+        };
+        let faces = model
+            .faces
+            .iter()
+            .map(|f| [id(&f[0]), id(&f[1]), id(&f[2])])
+            .collect();
+        let edges = model.edges.iter().map(|e| [id(&e.a), id(&e.b)]).collect();
+        Self {
+            vertices,
+            faces,
+            edges,
+        }
+    }
+}
+
 /// The refinement, built once at start-up.
 #[derive(Debug)]
 pub struct Refiner {
     cfg: RefineConfig,
     model: TargetModel,
+    /// The model's distinct vertices, each placed once per placement ([`Self::place`]).
+    welded: Welded,
+    vertices_cam: Vec<Vector3<f64>>,
     faces_cam: Vec<[Vector3<f64>; 3]>,
     normals_cam: Vec<Vector3<f64>>,
     /// The depth term's sums per face (zero between its calls).
@@ -244,7 +283,10 @@ impl Refiner {
         };
         let prior_info = Vector6::from_fn(|i, _| 1.0 / (cov[i][i] * widen(i)));
         let visibility_scale = grids.visibility_scale();
+        let welded = Welded::new(&model);
         Self {
+            vertices_cam: vec![Vector3::zeros(); welded.vertices.len()],
+            welded,
             faces_cam: vec![[Vector3::zeros(); 3]; n],
             normals_cam: vec![Vector3::zeros(); n],
             face_sums: vec![FaceSums::default(); n],
@@ -285,19 +327,26 @@ impl Refiner {
     }
 
     /// Places the model at (r, t): faces, normals and edge ends in the camera frame.
+    /// Each distinct vertex is placed once (the same bits as placing it per face: the same
+    /// `r * p + t` on the same p), then copied to its faces and edges.
     fn place(&mut self, r: &Rotation3<f64>, t: &Vector3<f64>) {
         let m = &self.model;
-        for (i, f) in m.faces.iter().enumerate() {
-            // written out: `f.map(..)` calls its closure once per vertex, not inlined here
-            let fc = [r * f[0] + t, r * f[1] + t, r * f[2] + t];
+        let w = &self.welded;
+        for (p, out) in w.vertices.iter().zip(self.vertices_cam.iter_mut()) {
+            *out = r * p + t;
+        }
+        let v = &self.vertices_cam;
+        for (i, ids) in w.faces.iter().enumerate() {
+            // written out: `ids.map(..)` calls its closure once per vertex, not inlined here
+            let fc = [v[ids[0] as usize], v[ids[1] as usize], v[ids[2] as usize]];
             let n = r * m.normals[i];
             self.front[i] = n.dot(&fc[0]) < 0.0;
             self.drawn[i] = self.front[i] || !m.closed[i];
             self.faces_cam[i] = fc;
             self.normals_cam[i] = n;
         }
-        for (e, out) in m.edges.iter().zip(self.ends_cam.iter_mut()) {
-            *out = [r * e.a + t, r * e.b + t];
+        for (ids, out) in w.edges.iter().zip(self.ends_cam.iter_mut()) {
+            *out = [v[ids[0] as usize], v[ids[1] as usize]];
         }
     }
 
@@ -1001,6 +1050,42 @@ mod tests {
             assert!(
                 drawn > 1000 && drawn == front_pixels,
                 "{drawn} {front_pixels}"
+            );
+        }
+    }
+
+    #[test]
+    fn placing_each_distinct_vertex_once_gives_every_face_and_edge_the_same_bits() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/flight/target.ply");
+        let model = TargetModel::load(&path, 25.0).unwrap();
+        let (faces, edges) = (model.faces.clone(), model.edges.clone());
+        let mut refiner = Refiner::new(cfg(true, true), model, GRIDS);
+        // the corners the faces share are placed once, not once a face
+        assert!(
+            refiner.welded.vertices.len() < faces.len(),
+            "{} distinct vertices for {} faces",
+            refiner.welded.vertices.len(),
+            faces.len()
+        );
+        let r = Rotation3::from_euler_angles(0.3, -1.1, 2.4);
+        let t = Vector3::new(0.04, -0.03, 1.7);
+        refiner.place(&r, &t);
+        for (i, f) in faces.iter().enumerate() {
+            for (c, p) in f.iter().enumerate() {
+                let placed = r * p + t;
+                assert_eq!(
+                    refiner.faces_cam[i][c].map(f64::to_bits),
+                    placed.map(f64::to_bits),
+                    "face {i} corner {c}"
+                );
+            }
+        }
+        for (i, e) in edges.iter().enumerate() {
+            assert_eq!(
+                refiner.ends_cam[i].map(|p| p.map(f64::to_bits)),
+                [r * e.a + t, r * e.b + t].map(|p| p.map(f64::to_bits)),
+                "edge {i}"
             );
         }
     }
