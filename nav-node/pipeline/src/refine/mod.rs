@@ -337,7 +337,6 @@ impl Refiner {
         }
         let v = &self.vertices_cam;
         for (i, ids) in w.faces.iter().enumerate() {
-            // written out: `ids.map(..)` calls its closure once per vertex, not inlined here
             let fc = [v[ids[0] as usize], v[ids[1] as usize], v[ids[2] as usize]];
             let n = r * m.normals[i];
             self.front[i] = n.dot(&fc[0]) < 0.0;
