@@ -178,11 +178,10 @@ impl Welded {
         let mut ids: BTreeMap<[u64; 3], u32> = BTreeMap::new();
         let mut vertices = Vec::new();
         let mut id = |p: &Vector3<f64>| {
-            *ids.entry([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
-                .or_insert_with(|| {
-                    vertices.push(*p);
-                    (vertices.len() - 1) as u32
-                })
+            *ids.entry(model::key(p)).or_insert_with(|| {
+                vertices.push(*p);
+                (vertices.len() - 1) as u32
+            })
         };
         let faces = model
             .faces

@@ -146,7 +146,7 @@ impl TargetModel {
 
 /// Position key for welding: the bit patterns of the coordinates (the writer stores each
 /// position once per normal, bit for bit).
-fn key(p: &Vector3<f64>) -> [u64; 3] {
+pub(crate) fn key(p: &Vector3<f64>) -> [u64; 3] {
     [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
 }
 
