@@ -39,8 +39,6 @@ pub mod model;
 pub mod raster;
 pub mod terms;
 
-use std::collections::BTreeMap;
-
 use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
 use nav_msgs::*;
 
@@ -165,7 +163,8 @@ pub fn fit_cost(out: &Refined, outlier_sigmas: f64) -> f64 {
 }
 
 /// The model's distinct vertex positions (faces' corners and edges' ends, welded by their
-/// bits), and per face and per edge the index of each of its corners or ends among them.
+/// bits as the model's edges are, [`model::Weld`]), and per face and per edge the index of each
+/// of its corners or ends among them.
 #[derive(Debug)]
 struct Welded {
     vertices: Vec<Vector3<f64>>,
@@ -175,22 +174,19 @@ struct Welded {
 
 impl Welded {
     fn new(model: &TargetModel) -> Self {
-        let mut ids: BTreeMap<[u64; 3], u32> = BTreeMap::new();
-        let mut vertices = Vec::new();
-        let mut id = |p: &Vector3<f64>| {
-            *ids.entry(model::key(p)).or_insert_with(|| {
-                vertices.push(*p);
-                (vertices.len() - 1) as u32
-            })
-        };
+        let mut weld = model::Weld::default();
         let faces = model
             .faces
             .iter()
-            .map(|f| [id(&f[0]), id(&f[1]), id(&f[2])])
+            .map(|f| [weld.id(&f[0]), weld.id(&f[1]), weld.id(&f[2])])
             .collect();
-        let edges = model.edges.iter().map(|e| [id(&e.a), id(&e.b)]).collect();
+        let edges = model
+            .edges
+            .iter()
+            .map(|e| [weld.id(&e.a), weld.id(&e.b)])
+            .collect();
         Self {
-            vertices,
+            vertices: weld.vertices,
             faces,
             edges,
         }

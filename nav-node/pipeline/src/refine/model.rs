@@ -146,8 +146,28 @@ impl TargetModel {
 
 /// Position key for welding: the bit patterns of the coordinates (the writer stores each
 /// position once per normal, bit for bit).
-pub(crate) fn key(p: &Vector3<f64>) -> [u64; 3] {
+fn key(p: &Vector3<f64>) -> [u64; 3] {
     [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
+}
+
+/// Positions welded by their bits ([`key`]): each distinct one numbered in the order first
+/// seen.
+#[derive(Debug, Default)]
+pub(crate) struct Weld {
+    ids: BTreeMap<[u64; 3], u32>,
+    /// The distinct positions, by number.
+    pub(crate) vertices: Vec<Vector3<f64>>,
+}
+
+impl Weld {
+    /// The number of `p`, a new one if it was not seen before.
+    pub(crate) fn id(&mut self, p: &Vector3<f64>) -> u32 {
+        let n = self.vertices.len() as u32;
+        *self.ids.entry(key(p)).or_insert_with(|| {
+            self.vertices.push(*p);
+            n
+        })
+    }
 }
 
 /// The mesh's edges, and per face whether it is in a closed, outward part
@@ -157,11 +177,7 @@ fn edges(
     normals: &[Vector3<f64>],
     crease_cos: f64,
 ) -> (Vec<Edge>, Vec<bool>) {
-    let mut ids: BTreeMap<[u64; 3], u32> = BTreeMap::new();
-    let mut id = |p: &Vector3<f64>| {
-        let n = ids.len() as u32;
-        *ids.entry(key(p)).or_insert(n)
-    };
+    let mut weld = Weld::default();
     // edge (lower id, higher id) → its end points, faces in the order they come with their
     // directions along it (+1 lower → higher, −1 back), and the sum of those
     type Sides = (Vector3<f64>, Vector3<f64>, Vec<(u32, i64)>, i64);
@@ -169,7 +185,7 @@ fn edges(
     for (f, tri) in faces.iter().enumerate() {
         for k in 0..3 {
             let (p, q) = (tri[k], tri[(k + 1) % 3]);
-            let (ip, iq) = (id(&p), id(&q));
+            let (ip, iq) = (weld.id(&p), weld.id(&q));
             let (lo, hi, a, b, dir) = if ip < iq {
                 (ip, iq, p, q, 1)
             } else {
