@@ -78,6 +78,8 @@ BETA = 20.0
 ROLL_DEG, TILT_DEG = 20.0, 1.5
 LSTM_ARGS = ["--feature-noise", "0.02", "--turn-copies", "1", "--roll-deg", "20", "--tilt-deg", "1.5"]
 SELECTION_SET = "none: one fixed schedule per profile"
+# the RGB backbone's layer choices (net.py RGBBackbone.ARCHS; not imported: net.py needs torch)
+ARCHS = ("v1", "p4")
 
 
 def sha256_file(path):
@@ -463,6 +465,8 @@ def main():
     p.add_argument("--singles", type=int, help="override: single frames of the training set")
     p.add_argument("--sequences", type=int, help="override: sequences of the training set")
     p.add_argument("--epochs", type=int, help="override: epochs of the fused frame stage")
+    p.add_argument("--arch", default="v1", choices=ARCHS,
+                   help="the RGB backbone's layers (net.py RGBBackbone.ARCHS; v1: the flight model's)")
     a = p.parse_args()
     t_start = time.time()
     cfg = load_config(a.dataset_config)
@@ -476,6 +480,8 @@ def main():
     if a.epochs is not None:
         prof["fused_epochs"] = a.epochs
         plan += f"-e{a.epochs}"
+    if a.arch != "v1":
+        plan += f"-{a.arch}"
     if not os.access(a.feeder, os.X_OK):
         raise SystemExit(f"[recipe] no sim-feeder at {a.feeder} (cargo build --release -p sim-feeder)")
     feeder = shown(a.feeder)  # the stages run in models/
@@ -492,6 +498,8 @@ def main():
             command += [f"--{flag}", str(getattr(a, flag))]
     if a.threads != 2:
         command += ["--threads", str(a.threads)]
+    if a.arch != "v1":
+        command += ["--arch", a.arch]
     say(f"{name}: profile {plan}, datasets in {data_root}, runs in {runs}, model in {out}")
 
     # 1. datasets
@@ -520,11 +528,11 @@ def main():
     norm = ["--t-mean", *map(repr, t_mean), "--t-std", *map(repr, t_std)]
     turn = ["--roll-deg", repr(ROLL_DEG), "--tilt-deg", repr(TILT_DEG)]
     common = {"t_mean": t_mean, "t_std": t_std, "data": shown(dirs["train"]), "eval": shown(dirs["eval"]),
-              "threads": a.threads}
+              "threads": a.threads, "arch": a.arch}
     schedule = []
     init = []
     if prof["rgb_epochs"]:
-        rgb = train_stage(py, runs, "rgb", ["frame", "--modality", "rgb", "--epochs", prof["rgb_epochs"], "--lr", repr(RGB_LR), *norm],
+        rgb = train_stage(py, runs, "rgb", ["frame", "--modality", "rgb", "--arch", a.arch, "--epochs", prof["rgb_epochs"], "--lr", repr(RGB_LR), *norm],
                           dirs["train"], dirs["eval"], threads, times,
                           dict(common, modality="rgb", epochs=prof["rgb_epochs"], lr=RGB_LR))
         init = ["--init", shown(rgb)]
@@ -532,7 +540,8 @@ def main():
     fused_lr = FUSED_LR_FROM_RGB if init else FUSED_LR_SCRATCH
     fused = train_stage(
         py, runs, "fused",
-        ["frame", "--modality", "fused", "--epochs", prof["fused_epochs"], "--lr", repr(fused_lr), "--beta", repr(BETA),
+        ["frame", "--modality", "fused", "--arch", a.arch, "--epochs", prof["fused_epochs"], "--lr", repr(fused_lr),
+         "--beta", repr(BETA),
          *turn, *norm, *init],
         dirs["train"], dirs["eval"], threads, times,
         dict(common, modality="fused", epochs=prof["fused_epochs"], lr=fused_lr, beta=BETA, roll_deg=ROLL_DEG,
@@ -582,6 +591,8 @@ def main():
             "torch_threads": a.threads,
         },
     }
+    if a.arch != "v1":  # the flight model's layers are the default; folders made with them are unchanged
+        extra["provenance"]["rgb_arch"] = a.arch
     extra_path = os.path.join(runs, "extra.json")
     with open(extra_path, "w") as f:
         json.dump(extra, f, indent=1)
