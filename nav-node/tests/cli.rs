@@ -522,6 +522,33 @@ fn bench_measures_recorded_or_synthetic_frames_and_refuses_ones_the_config_canno
         .unwrap()
         .payload_len;
     assert_eq!(v["frames_bytes"], 12 * u64::from(frame_bytes), "{out}");
+    // fewer distinct frames held than the recording has: more passes, one acquisition each
+    let (code, out, err) = bench(&[
+        "--recording",
+        rec.to_str().unwrap(),
+        "--distinct",
+        "5",
+        "--frames",
+        "10",
+        "--json",
+        "--period-ms",
+        "1000",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert!(
+        v["source"].as_str().unwrap().contains("5 distinct frames"),
+        "{out}"
+    );
+    assert_eq!(v["passes"], 4, "{out}");
+    assert!(
+        v["refine_split"]["acquisitions"].as_u64().unwrap() >= 2,
+        "{out}"
+    );
+    assert_eq!(v["frames_bytes"], 5 * u64::from(frame_bytes), "{out}");
+    let (code, _, err) = bench(&["--recording", rec.to_str().unwrap(), "--distinct", "0"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("--distinct 0: must be at least 1"), "{err}");
     // the default: synthetic frames of the configured geometry
     let (code, out, err) = bench(&["--frames", "5"]);
     assert_eq!(code, Some(0), "{err}");
@@ -555,6 +582,13 @@ fn bench_measures_recorded_or_synthetic_frames_and_refuses_ones_the_config_canno
     assert_eq!(code, Some(2), "{err}");
     let (code, _, err) = bench(&["--synthetic", "--recording", "x.mcap"]);
     assert_eq!(code, Some(2), "{err}");
+    // held frames are a recording's: synthetic frames take no --distinct
+    let (code, _, err) = bench(&["--synthetic", "--distinct", "50"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("--distinct 50: only with --recording"),
+        "{err}"
+    );
 }
 
 #[test]

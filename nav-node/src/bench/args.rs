@@ -17,6 +17,13 @@ pub struct BenchArgs {
     /// made by `sim-feeder render --scenario approach --seed 1 --out runs/bench.mcap`.
     #[arg(long, conflicts_with_all = ["scenario", "seed", "synthetic"])]
     pub recording: Option<PathBuf>,
+    /// Distinct frames of the recording held in memory (about 456 KB each at the default
+    /// geometry). The bench resets the pipeline each time it wraps round them, so one measured
+    /// frame in this many is an acquisition; a node in flight acquires once and then tracks, and
+    /// `--distinct 1000` with a recording of 1000 frames or more comes closer to it [default:
+    /// 100].
+    #[arg(long)]
+    pub distinct: Option<usize>,
     /// Not in this binary (the flight binary does not render): the error says which
     /// `sim-feeder render` command makes the recording to pass with `--recording`.
     #[arg(long)]

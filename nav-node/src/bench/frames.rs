@@ -12,9 +12,9 @@ use nav_recording::source::{
 
 use crate::config::Config;
 
-/// Distinct frames a bench holds in memory (about 46 MB at the default geometry); a longer
-/// bench cycles through them, resetting the pipeline at each wrap.
-pub const MAX_DISTINCT_FRAMES: usize = 100;
+/// Distinct frames a bench holds in memory unless told (about 46 MB at the default geometry); a
+/// longer bench cycles through them, resetting the pipeline at each wrap.
+pub const DEFAULT_DISTINCT_FRAMES: usize = 100;
 
 /// The frames a bench feeds, in order.
 pub struct FrameSet {

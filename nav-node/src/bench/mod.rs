@@ -24,7 +24,7 @@ pub use args::BenchArgs;
 pub use frames::FrameSet;
 pub use measure::measure;
 
-use frames::MAX_DISTINCT_FRAMES;
+use frames::DEFAULT_DISTINCT_FRAMES;
 
 /// The frames `a` asks for: a recording's, or synthetic ones.
 fn frame_set(a: &BenchArgs, cfg: &crate::config::Config, n: usize) -> anyhow::Result<FrameSet> {
@@ -94,8 +94,18 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             std::thread::available_parallelism().map_or(0, |n| n.get())
         );
     }
+    if let (Some(n), None) = (a.distinct, &a.recording) {
+        anyhow::bail!(
+            "--distinct {n}: only with --recording (synthetic frames are a few copies of one scene)"
+        );
+    }
+    let distinct = a.distinct.unwrap_or(DEFAULT_DISTINCT_FRAMES);
+    anyhow::ensure!(
+        distinct >= 1,
+        "--distinct {distinct}: must be at least 1 frame"
+    );
     let frames = a.frames.max(1);
-    let set = frame_set(&a, &cfg, (frames + 10).min(MAX_DISTINCT_FRAMES))?;
+    let set = frame_set(&a, &cfg, (frames + 10).min(distinct))?;
     let pipeline = crate::build_pipeline(&cfg, &manifest)?;
     let mut report = measure(pipeline, cfg.threads.backbones, &manifest, &set, frames)?;
     if a.transport {
