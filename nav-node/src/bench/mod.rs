@@ -94,7 +94,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             std::thread::available_parallelism().map_or(0, |n| n.get())
         );
     }
-    if let (Some(n), None) = (a.distinct, &a.recording) {
+    if let (Some(n), None, None) = (a.distinct, &a.recording, &a.scenario) {
         anyhow::bail!(
             "--distinct {n}: only with --recording (synthetic frames are a few copies of one scene)"
         );
