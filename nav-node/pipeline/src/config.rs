@@ -145,7 +145,9 @@ pub struct RefineConfig {
     /// Use the image's edges (model silhouette and creases): fixes rotation.
     pub image_term: bool,
     /// While tracking, retry a refinement that fails the fit gate from the last refined pose
-    /// carried to the frame (the tracker's constant-velocity prediction).
+    /// carried to the frame (the tracker's constant-velocity prediction; after frames that were
+    /// not refined, the last refined pose at its own velocity, while at most
+    /// [`crate::pipeline::ANCHOR_MAX_AGE_S`] old).
     pub second_start: bool,
     /// With `second_start`: a refinement that passes but ends further than this from that
     /// prediction, deg, is tried from the prediction as well, and the better fit kept (0:

@@ -25,7 +25,7 @@ use crate::refine::model::{ModelFileError, TargetModel};
 use crate::refine::terms::FrameView;
 use crate::refine::{Grids, Refined, Refiner, fit_cost, network_covariance};
 use crate::so3;
-use crate::tracker::{Outcome, Sequence, Tracker};
+use crate::tracker::{Anchor, Outcome, Sequence, Tracker};
 
 /// Most iterations of a second start tried because the first passed but ended more than
 /// `second_start_deg` from the last refined pose carried on (after a failure it gets all the
@@ -34,6 +34,12 @@ use crate::tracker::{Outcome, Sequence, Tracker};
 /// against 3.2 ms (2.3 ms with none; that session's VM). Since 2026-12-23 all five are
 /// iterations of both terms ([`Refiner::refine_from_track`]): 0.538°.
 pub const DISAGREEMENT_ITERATIONS: u32 = 5;
+
+/// How old the last refined pose may be for a second start from it after frames that were not
+/// refined, s. Within it, a constant-velocity prediction from a refined pose is off by less than
+/// the refinement's basin (10°, 10 cm) even with a velocity error as large as the envelope's
+/// largest rate and speed (10°/s, 0.1 m/s: 5° and 5 cm). Not tuned on any set.
+pub const ANCHOR_MAX_AGE_S: f64 = 0.5;
 
 /// Why the pipeline could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -158,6 +164,9 @@ pub struct Pipeline {
     /// The last accepted pose was refined: while tracking, a refinement that fails from the
     /// network's estimate is tried again from the last refined pose carried to the frame.
     last_refined: bool,
+    /// The last refined pose with the tracker's velocity then: after frames that were not
+    /// refined, the second start's origin for [`ANCHOR_MAX_AGE_S`].
+    anchor: Option<Anchor>,
     /// What the refinement made of this frame's estimate (None: not refined or not tried).
     last_refinement: Option<Refined>,
     /// Covariance published with an unrefined valid pose (the network's measured error).
@@ -254,6 +263,7 @@ impl Pipeline {
             tracker: Tracker::new(cfg.tracker, cfg.gate),
             refiner,
             last_refined: false,
+            anchor: None,
             last_refinement: None,
             network_covariance,
             #[cfg(feature = "fault-injection")]
@@ -299,6 +309,7 @@ impl Pipeline {
         self.state.reset();
         self.tracker.reset();
         self.last_refined = false;
+        self.anchor = None;
     }
 
     /// Arms a fault to inject (tests, HIL fault campaigns).
@@ -457,7 +468,15 @@ impl Pipeline {
             // another minimum that fits about as well), and then the better fit is kept
             let left = refiner.frame_iterations().saturating_sub(iterations);
             let c = refiner.config();
-            let predicted = self.tracker.predict(t_ns);
+            // the last pose, refined; or, after frames that were not (a failure, or the
+            // network's estimate published), the last refined one carried on from its own
+            // time, not the tracker's last pose, which may be the wrong estimate
+            let predicted = if self.last_refined {
+                self.tracker.predict(t_ns)
+            } else {
+                self.anchor
+                    .and_then(|a| self.tracker.carry(&a, t_ns, ANCHOR_MAX_AGE_S))
+            };
             let disagrees = out.status == NAV_REFINE_OK
                 && c.second_start_deg > 0.0
                 && predicted.is_some_and(|(rp, _)| {
@@ -466,7 +485,6 @@ impl Pipeline {
             if (out.status != NAV_REFINE_OK || disagrees)
                 && c.second_start
                 && left > 0
-                && self.last_refined
                 && self.tracker.mode() == Mode::Tracking
                 && let Some((rp, tp)) = predicted
             {
@@ -502,6 +520,7 @@ impl Pipeline {
         let mut o = self.tracker.accept(t_ns, r, t);
         if refined {
             o.flags |= PoseFlags::REFINED;
+            self.anchor = self.tracker.anchor();
         }
         o
     }

@@ -9,6 +9,26 @@ use crate::mode::{Mode, PoseFlags};
 use crate::so3;
 use nalgebra::{Rotation3, Vector3};
 
+/// A valid pose and the tracker's velocity when it was the last one ([`Tracker::anchor`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Anchor {
+    pose: TimedPose,
+    velocity: Option<(Vector3<f64>, Vector3<f64>)>,
+    resets: u64,
+}
+
+impl Anchor {
+    /// The pose carried to `t_ns` by the constant-velocity model.
+    pub fn carry(&self, t_ns: u64) -> (Rotation3<f64>, Vector3<f64>) {
+        let last = self.pose;
+        let tau = t_ns.saturating_sub(last.t_ns) as f64 * 1e-9;
+        match self.velocity {
+            Some((omega, v)) => (so3::exp(&(omega * tau)) * last.r, last.t + v * tau),
+            None => (last.r, last.t),
+        }
+    }
+}
+
 /// A pose with its exposure time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TimedPose {
@@ -191,12 +211,29 @@ impl Tracker {
     /// The last valid pose carried to `t_ns` by the constant-velocity model (what coasting
     /// would publish); `None` before a valid pose.
     pub fn predict(&self, t_ns: u64) -> Option<(Rotation3<f64>, Vector3<f64>)> {
-        let last = self.last_valid?;
-        let tau = t_ns.saturating_sub(last.t_ns) as f64 * 1e-9;
-        Some(match self.velocity {
-            Some((omega, v)) => (so3::exp(&(omega * tau)) * last.r, last.t + v * tau),
-            None => (last.r, last.t),
+        Some(self.anchor()?.carry(t_ns))
+    }
+
+    /// The last valid pose with the velocity as they are now, for its owner to carry on later
+    /// ([`Self::carry`]); `None` before a valid pose.
+    pub fn anchor(&self) -> Option<Anchor> {
+        Some(Anchor {
+            pose: self.last_valid?,
+            velocity: self.velocity,
+            resets: self.resets,
         })
+    }
+
+    /// `a` carried to `t_ns` at the velocity it was taken with, when it is of this stream (no
+    /// reset since it was taken) and at most `max_age_s` older than `t_ns`.
+    pub fn carry(
+        &self,
+        a: &Anchor,
+        t_ns: u64,
+        max_age_s: f64,
+    ) -> Option<(Rotation3<f64>, Vector3<f64>)> {
+        let age_s = t_ns.saturating_sub(a.pose.t_ns) as f64 * 1e-9;
+        (a.resets == self.resets && age_s <= max_age_s).then(|| a.carry(t_ns))
     }
 
     /// The frame gave no usable estimate: coast on the last valid pose, or go LOST.
@@ -376,5 +413,37 @@ mod tests {
         // coasting publishes the same prediction
         let o = tr.reject(300 * MS);
         assert_eq!((o.r, o.t), (r, t));
+    }
+
+    #[test]
+    fn an_anchor_is_carried_at_its_own_velocity_while_young_and_of_this_stream() {
+        let (c, g) = cfg();
+        let mut tr = Tracker::new(c, g);
+        assert_eq!(tr.anchor(), None, "nothing to keep yet");
+        let axis = Vector3::z_axis();
+        let t0 = Vector3::new(0.0, 0.0, 2.0);
+        tr.accept(0, Rotation3::identity(), t0);
+        // 2° and 1 cm per 100 ms
+        let r1 = Rotation3::from_axis_angle(&axis, 2f64.to_radians());
+        let t1 = t0 + Vector3::new(0.01, 0.0, 0.0);
+        tr.accept(100 * MS, r1, t1);
+        let a = tr.anchor().unwrap();
+        // the same bits as the tracker's own prediction while nothing came after it
+        assert_eq!(tr.carry(&a, 300 * MS, 0.5), tr.predict(300 * MS));
+        // a wrong pose accepted after it moves the tracker, not the anchor
+        let wrong = Rotation3::from_axis_angle(&Vector3::y_axis(), 11f64.to_radians());
+        tr.accept(200 * MS, wrong, t1);
+        let (r, t) = tr.carry(&a, 300 * MS, 0.5).unwrap();
+        let want = Rotation3::from_axis_angle(&axis, 6f64.to_radians());
+        assert!(so3::angle_between(&r, &want) < 1e-9);
+        assert!((t - (t0 + Vector3::new(0.03, 0.0, 0.0))).norm() < 1e-12);
+        assert!(so3::angle_between(&tr.predict(300 * MS).unwrap().0, &want) > 5f64.to_radians());
+        // too old: 0.5 s after it is the last time it is carried
+        assert!(tr.carry(&a, 600 * MS, 0.5).is_some());
+        assert_eq!(tr.carry(&a, 601 * MS, 0.5), None);
+        // a reset ends its stream
+        tr.reset();
+        tr.accept(300 * MS, r1, t1);
+        assert_eq!(tr.carry(&a, 400 * MS, 0.5), None);
     }
 }
