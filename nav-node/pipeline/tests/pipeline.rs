@@ -489,12 +489,18 @@ fn frames_of_another_target_are_not_refined_and_the_network_pose_is_published() 
     );
 }
 
-/// While tracking, a network estimate that is wrong but valid (turned 11° about camera y, which
-/// the SO(3) gate passes) can lead the refinement into another minimum that passes the fit gate
-/// (on this run, frame 13 ended 8.5° off with the last pose tried only after a failure). The last
-/// refined pose carried to the frame is then tried too (`second_start_deg`) and the better fit
-/// published: each frame hit is refined within 1.5° of the truth, or not refined at all (the
-/// network's pose published with its own covariance), and most are refined.
+/// While tracking, a network estimate that is wrong but valid (turned about camera y, which the
+/// SO(3) gate passes) can lead the refinement into another minimum that passes the fit gate
+/// (with the hand-made model and an 11° turn, frame 13 ended 8.5° off with the last pose tried
+/// only after a failure), or make it fail. The last refined pose carried to the frame is then
+/// tried too (`second_start_deg`) and the better fit published, also after frames that were not
+/// refined (with the flight model since 2026-12-24, frame 11 fails before the fault and frame 12
+/// is not refined: each next frame starts again from frame 10's pose, `ANCHOR_MAX_AGE_S`). Each
+/// frame hit is refined within 1.5° of the truth, or not refined at all (the network's pose
+/// published with its own covariance), and most are refined. The turn is the fit gate's
+/// correction limit less 3° for the network's own error: beyond it the truth may be further
+/// from the estimate than the gate lets a refinement move (an 11° turn puts it 12.1–13.0° away),
+/// and not refining is then the right outcome.
 #[test]
 fn a_wrong_but_valid_network_estimate_while_tracking_is_refined_from_the_last_pose_too() {
     let run = RenderRun::new(
@@ -510,13 +516,15 @@ fn a_wrong_but_valid_network_estimate_while_tracking_is_refined_from_the_last_po
     let f = common::collect(&mut RenderSource::new(&run));
     let cfg = config();
     assert!(cfg.refine.second_start && cfg.refine.second_start_deg > 0.0);
+    let tilt_deg = cfg.refine.max_correction_deg - 3.0;
+    assert!(tilt_deg >= 8.0, "a fault of {tilt_deg}° tests too little");
     let mut p = pipeline(&cfg);
     let (first, last) = (12u64, 15u64);
     p.inject(Some(InjectedFault {
         first_seq: first,
         last_seq: last,
         recompute_too: true,
-        tilt_deg: -11.0,
+        tilt_deg: -tilt_deg,
     }));
     let poses = run_all(&mut p, &f);
     let mut refined = 0;
