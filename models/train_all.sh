@@ -14,9 +14,10 @@ MODELS="$(cd "$(dirname "$0")" && pwd)"
 import os, shutil, sys
 src, dst = sys.argv[1], sys.argv[2]
 os.makedirs(dst, exist_ok=True)
-for f in ("rgb.onnx", "rgb.npz", "depth.onnx", "depth.npz", "recurrent.onnx", "recurrent.npz",
-          "target.ply", "evaluation.json", "export.json"):
-    shutil.copyfile(os.path.join(src, f), os.path.join(dst, f))
+# every file of the folder but the two that say which model it is (the flight configs are deploy's)
+for f in sorted(os.listdir(src)):
+    if f not in ("manifest.toml", "nav-node.toml"):
+        shutil.copyfile(os.path.join(src, f), os.path.join(dst, f))
 lines = open(os.path.join(src, "manifest.toml")).read().split("\n")
 at = next(i for i, l in enumerate(lines) if l.startswith("name = "))
 lines[at:at + 1] = [

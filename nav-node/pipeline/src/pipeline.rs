@@ -161,11 +161,12 @@ pub struct Pipeline {
     pose12: [f32; 12],
     tracker: Tracker,
     refiner: Option<Refiner>,
-    /// The last accepted pose was refined: while tracking, a refinement that fails from the
-    /// network's estimate is tried again from the last refined pose carried to the frame.
+    /// The last accepted pose was refined: a frame that follows is refined from the network's
+    /// estimate alone, not with the acquisition's hypotheses.
     last_refined: bool,
-    /// The last refined pose with the tracker's velocity then: after frames that were not
-    /// refined, the second start's origin for [`ANCHOR_MAX_AGE_S`].
+    /// The last refined pose with the tracker's velocity then: while tracking, a refinement
+    /// that fails from the network's estimate (or ends far from this) is tried again from it,
+    /// carried to the frame, for [`ANCHOR_MAX_AGE_S`].
     anchor: Option<Anchor>,
     /// What the refinement made of this frame's estimate (None: not refined or not tried).
     last_refinement: Option<Refined>,
@@ -468,15 +469,13 @@ impl Pipeline {
             // another minimum that fits about as well), and then the better fit is kept
             let left = refiner.frame_iterations().saturating_sub(iterations);
             let c = refiner.config();
-            // the last pose, refined; or, after frames that were not (a failure, or the
-            // network's estimate published), the last refined one carried on from its own
-            // time, not the tracker's last pose, which may be the wrong estimate
-            let predicted = if self.last_refined {
-                self.tracker.predict(t_ns)
-            } else {
-                self.anchor
-                    .and_then(|a| self.tracker.carry(&a, t_ns, ANCHOR_MAX_AGE_S))
-            };
+            // the last refined pose carried to this frame at the velocity it was refined with:
+            // after frames that were not refined (a failure, or the network's estimate
+            // published) the tracker's last pose may be the wrong estimate; after a refined
+            // frame this is the tracker's own prediction
+            let predicted = self
+                .anchor
+                .and_then(|a| self.tracker.carry(&a, t_ns, ANCHOR_MAX_AGE_S));
             let disagrees = out.status == NAV_REFINE_OK
                 && c.second_start_deg > 0.0
                 && predicted.is_some_and(|(rp, _)| {
