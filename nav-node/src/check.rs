@@ -173,7 +173,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
     }
     let ipc = crate::node::ipc_config(&cfg);
     outln!(
-        "timing     {:?} pacing, deadline {} ms, health every {} ms, {}; {} backbone thread(s); iceoryx2 prefix {}",
+        "timing     {:?} pacing, deadline {} ms, health every {} ms, {}; {} backbone thread(s), {} thread(s) per matrix product; iceoryx2 prefix {}",
         cfg.timing.pacing,
         cfg.timing.deadline_ms,
         cfg.timing.health_period_ms,
@@ -186,6 +186,7 @@ pub fn check(config: &Path) -> anyhow::Result<ExitCode> {
             "woken by the frames event (no spin)".to_string()
         },
         cfg.threads.backbones,
+        cfg.threads.matmul,
         ipc.prefix.as_deref().unwrap_or("(default)")
     );
     let rt = &cfg.realtime;

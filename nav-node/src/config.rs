@@ -366,6 +366,13 @@ mod tests {
                 .to_string()
                 .contains("`threads.backbones` = 3")
         );
+        for bad in ["0", "17"] {
+            let t = default_text().replace("matmul = 1 ", &format!("matmul = {bad} "));
+            assert_eq!(
+                Config::parse(&t, p).unwrap_err().to_string(),
+                format!("config /etc/nav/x.toml: `threads.matmul` = {bad} must be 1..=16")
+            );
+        }
         let t = default_text().replace("contour_iterations = 3 ", "contour_iterations = 1000 ");
         assert_eq!(
             Config::parse(&t, p).unwrap_err().to_string(),

@@ -142,12 +142,14 @@ fn replaying_twice_through_the_real_node_gives_the_same_pose_stream_on_one_and_t
     let dir = tempfile::tempdir().unwrap();
     let rec = recording(dir.path(), N);
     let mut streams = Vec::new();
-    // the last: frames taken by the `spin_us` poll instead of the event
-    for (i, threads, spin) in [
-        ("1", "backbones = 1", "spin_us = 0.0"),
-        ("1b", "backbones = 1", "spin_us = 0.0"),
-        ("2", "backbones = 2", "spin_us = 0.0"),
-        ("1s", "backbones = 1", "spin_us = 5000.0"),
+    // the fourth: frames taken by the `spin_us` poll instead of the event; the last: two threads
+    // sharing each matrix product
+    for (i, threads, spin, matmul) in [
+        ("1", "backbones = 1", "spin_us = 0.0", "matmul = 1 "),
+        ("1b", "backbones = 1", "spin_us = 0.0", "matmul = 1 "),
+        ("2", "backbones = 2", "spin_us = 0.0", "matmul = 1 "),
+        ("1s", "backbones = 1", "spin_us = 5000.0", "matmul = 1 "),
+        ("1m", "backbones = 1", "spin_us = 0.0", "matmul = 2 "),
     ] {
         let prefix = Prefix::new(&format!("det{i}"));
         let cfg = config(
@@ -157,6 +159,7 @@ fn replaying_twice_through_the_real_node_gives_the_same_pose_stream_on_one_and_t
                 ("backbones = 1", threads),
                 ("pacing = \"realtime\"", "pacing = \"lockstep\""),
                 ("spin_us = 0.0", spin),
+                ("matmul = 1 ", matmul),
             ],
         );
         let _node = start_node(&cfg, prefix.as_str());
@@ -177,6 +180,10 @@ fn replaying_twice_through_the_real_node_gives_the_same_pose_stream_on_one_and_t
     assert_eq!(streams[0], streams[1], "two runs of the node differ");
     assert_eq!(streams[0], streams[2], "1 and 2 backbone threads differ");
     assert_eq!(streams[0], streams[3], "the spinning node differs");
+    assert_eq!(
+        streams[0], streams[4],
+        "two threads per matrix product differ"
+    );
 }
 
 #[test]

@@ -20,7 +20,7 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: onnx_time FILE.onnx SHAPE(e.g. 1,3,140,202) [RUNS] [--nodes]";
+    let usage = "usage: onnx_time FILE.onnx SHAPE(e.g. 1,3,140,202) [RUNS] [--nodes] [--threads N]";
     let path = args.first().ok_or_else(|| anyhow::anyhow!(usage))?;
     let shape: Vec<usize> = args
         .get(1)
@@ -34,6 +34,19 @@ fn main() -> anyhow::Result<()> {
         None => 300,
     };
     let nodes = args.iter().any(|a| a == "--nodes");
+    let threads: usize = match args.iter().position(|a| a == "--threads") {
+        Some(i) => {
+            let v = args.get(i + 1).ok_or_else(|| anyhow::anyhow!(usage))?;
+            v.parse()
+                .map_err(|e| anyhow::anyhow!("--threads `{v}`: {e}"))?
+        }
+        None => 1,
+    };
+    if threads > 1 {
+        tract_linalg::multithread::set_default_executor(
+            tract_linalg::multithread::Executor::multithread(threads),
+        );
+    }
     let model = tract_onnx::onnx()
         .model_for_path(path)
         .map_err(|e| anyhow::anyhow!("{path}: {e:#}"))?

@@ -123,13 +123,26 @@ pub struct TrackerConfig {
     pub max_recomputes: u32,
 }
 
+/// The most threads `[threads] matmul` may ask for.
+pub const MAX_MATMUL_THREADS: u32 = 16;
+
+fn one() -> u32 {
+    1
+}
+
 /// `[threads]`.
 #[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ThreadsConfig {
     /// 1: backbones in sequence; 2: RGB and depth backbones on two threads.
     pub backbones: u32,
-    /// Cores to pin the main and the second backbone thread to (empty: no pinning).
+    /// Threads that share each matrix product of the three models (tract's multithreaded
+    /// executor); 1: each model's products run on the thread that runs the model. Outputs are
+    /// bit-identical for any value.
+    #[serde(default = "one")]
+    pub matmul: u32,
+    /// Cores to pin the main and the second backbone thread to (empty: no pinning); the threads
+    /// of `matmul` take them in turn.
     #[serde(default)]
     pub pin_cores: Vec<usize>,
 }
@@ -463,6 +476,13 @@ impl PipelineConfig {
                 "threads.backbones",
                 self.threads.backbones.to_string(),
                 "must be 1 or 2",
+            );
+        }
+        if !(1..=MAX_MATMUL_THREADS).contains(&self.threads.matmul) {
+            return bad(
+                "threads.matmul",
+                self.threads.matmul.to_string(),
+                "must be 1..=16",
             );
         }
         self.refine.validate()?;

@@ -8,6 +8,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
+use tract_linalg::multithread::{Executor, multithread_tract_scope};
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 
@@ -53,6 +54,7 @@ pub struct Stage {
     state: TypedSimpleState,
     inputs: Vec<Arc<Tensor>>,
     output_lens: Vec<usize>,
+    executor: Executor,
 }
 
 impl std::fmt::Debug for Stage {
@@ -158,7 +160,14 @@ impl Stage {
                 .iter()
                 .map(|t| t.shape.iter().product())
                 .collect(),
+            executor: Executor::SingleThread,
         })
+    }
+
+    /// Runs this stage's matrix products on `executor` (see [`matmul_pool`]); the default is
+    /// the calling thread alone.
+    pub fn set_executor(&mut self, executor: Executor) {
+        self.executor = executor;
     }
 
     /// Writable view of input `i` for the next run (tract has released it after the last run;
@@ -178,7 +187,8 @@ impl Stage {
             .iter()
             .map(|t| TValue::from_const(t.clone()))
             .collect();
-        let res = self.state.run(inputs).map_err(|e| self.run_err(e))?;
+        let res = multithread_tract_scope(self.executor.clone(), || self.state.run(inputs))
+            .map_err(|e| self.run_err(e))?;
         for ((o, dst), &len) in res.iter().zip(out.iter_mut()).zip(&self.output_lens) {
             let view = o
                 .to_plain_array_view::<f32>()
@@ -232,8 +242,9 @@ impl Stage {
             .iter()
             .map(|t| TValue::from_const(t.clone()))
             .collect();
-        self.state
-            .run_plan_with_eval(inputs, |ctx, state, node, input| {
+        let state = &mut self.state;
+        multithread_tract_scope(self.executor.clone(), || {
+            state.run_plan_with_eval(inputs, |ctx, state, node, input| {
                 let t0 = std::time::Instant::now();
                 let r = tract_onnx::tract_core::plan::eval(ctx, state, node, input);
                 if let Some(v) = times.get_mut(node.id) {
@@ -241,10 +252,11 @@ impl Stage {
                 }
                 r
             })
-            .map_err(|e| ModelError::Run {
-                stage: self.name,
-                source: e.into(),
-            })?;
+        })
+        .map_err(|e| ModelError::Run {
+            stage: self.name,
+            source: e.into(),
+        })?;
         Ok(())
     }
 }
@@ -282,6 +294,33 @@ impl Models {
             recurrent: Stage::load("recurrent", manifest, &manifest.files["recurrent"])?,
         })
     }
+}
+
+/// A pool of `threads` threads that share each matrix product of the stages given it
+/// ([`Stage::set_executor`]; `[threads] matmul`), or the calling thread alone for 1. tract
+/// splits a product into whole output tiles, each computed by one thread in the same order as
+/// on one thread, so the outputs are bit-identical for any number of threads. Worker `i` is
+/// pinned to `pin_cores[i % len]` when cores are given; the workers inherit the creating
+/// thread's scheduling policy (SCHED_FIFO when the node set it before building the pipeline).
+pub fn matmul_pool(threads: u32, pin_cores: &[usize]) -> Result<Executor, std::io::Error> {
+    if threads <= 1 {
+        return Ok(Executor::SingleThread);
+    }
+    let cores = pin_cores.to_vec();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads as usize)
+        .thread_name(|i| format!("nav-matmul-{i}"))
+        .start_handler(move |i| {
+            if !cores.is_empty() {
+                let core = cores[i % cores.len()];
+                if !crate::backbones::pin_current_thread(core) {
+                    tracing::warn!(core, "could not pin a matrix-product thread");
+                }
+            }
+        })
+        .build()
+        .map_err(std::io::Error::other)?;
+    Ok(Executor::MultiThread(Arc::new(pool)))
 }
 
 /// Loads a single ONNX file for tests and tools.

@@ -16,7 +16,7 @@ use crate::config::PipelineConfig;
 use crate::fault::InjectedFault;
 use crate::frame::{self, FrameFault, Geometry};
 use crate::gate::{Accepted, GateResult, GateVerdict, gate};
-use crate::inference::{ModelError, Models, Stage};
+use crate::inference::{ModelError, Models, Stage, matmul_pool};
 use crate::manifest::Manifest;
 use crate::mode::{Mode, PoseFlags};
 use crate::preprocess::{self, ContentLimits, RgbCoeffs};
@@ -62,6 +62,15 @@ pub enum PipelineError {
     /// The second backbone thread could not start.
     #[error("backbone thread: cannot start it")]
     Thread(#[source] std::io::Error),
+    /// The threads of `[threads] matmul` could not start.
+    #[error("threads.matmul = {threads}: cannot start the matrix-product threads")]
+    MatmulPool {
+        /// Threads asked for.
+        threads: u32,
+        /// The OS's or rayon's error.
+        #[source]
+        source: std::io::Error,
+    },
     /// Refinement is on but the manifest names no target model.
     #[error(
         "`refine.enabled` = true needs a target model: the manifest {manifest} has no [target] (make one with `sim-feeder target-model`)"
@@ -234,7 +243,16 @@ impl Pipeline {
             }
         };
         let network_covariance = network_covariance(&cfg.refine);
-        let models = Models::load(manifest)?;
+        let mut models = Models::load(manifest)?;
+        let pool = matmul_pool(cfg.threads.matmul, &cfg.threads.pin_cores).map_err(|source| {
+            PipelineError::MatmulPool {
+                threads: cfg.threads.matmul,
+                source,
+            }
+        })?;
+        for stage in [&mut models.rgb, &mut models.depth, &mut models.recurrent] {
+            stage.set_executor(pool.clone());
+        }
         let state_len = manifest.state_len();
         let depth_pixels = geo.depth_width as f64 * geo.depth_height as f64;
         let mut p = Self {

@@ -64,6 +64,17 @@ fn run_all(p: &mut Pipeline, frames: &[Frame]) -> Vec<PoseEstimate> {
     run_counted(p, frames, &mut Counts::default())
 }
 
+/// Threads of this process named as `[threads] matmul`'s pool names its workers (Linux).
+fn matmul_threads() -> usize {
+    std::fs::read_dir("/proc/self/task")
+        .unwrap()
+        .filter(|t| {
+            let comm = std::fs::read_to_string(t.as_ref().unwrap().path().join("comm"));
+            comm.is_ok_and(|c| c.starts_with("nav-matmul-"))
+        })
+        .count()
+}
+
 #[test]
 fn same_frames_same_pose_stream_on_one_and_two_threads() {
     let f = frames(ScenarioKind::ApproachEarth, 21, 12);
@@ -74,6 +85,24 @@ fn same_frames_same_pose_stream_on_one_and_two_threads() {
     let c = run_all(&mut pipeline(&cfg), &f);
     assert_eq!(a, b);
     assert_eq!(a, c, "two backbone threads changed the result");
+    // `[threads] matmul`: tract's pool splits each large matrix product over its threads (3:
+    // an uneven split), alone and beside the second backbone thread
+    for (backbones, matmul) in [(1, 2), (1, 3), (2, 2)] {
+        cfg.threads.backbones = backbones;
+        cfg.threads.matmul = matmul;
+        let mut p = pipeline(&cfg);
+        // at least: the threads of the pool dropped before may not have exited yet
+        assert!(
+            matmul_threads() >= matmul as usize,
+            "the pool's threads are running"
+        );
+        let d = run_all(&mut p, &f);
+        assert_eq!(
+            a, d,
+            "{backbones} backbone thread(s) and {matmul} threads per matrix product changed the result"
+        );
+        drop(p);
+    }
     assert!(
         a.iter().all(|p| p.flags & NAV_POSE_FLAG_VALID != 0),
         "rendered envelope frames are accepted"

@@ -38,6 +38,9 @@ pub struct BenchArgs {
     /// Backbone threads (1 or 2), overriding the config.
     #[arg(long)]
     pub threads: Option<u32>,
+    /// Threads sharing each matrix product (`[threads] matmul`, 1 to 16), overriding the config.
+    #[arg(long)]
+    pub matmul: Option<u32>,
     /// Also measure frame transport (publish → receive, 456 KB frames) over iceoryx2.
     #[arg(long)]
     pub transport: bool,

@@ -2,6 +2,7 @@
 
 use nav_msgs::*;
 use nav_pipeline::Pipeline;
+use nav_pipeline::config::ThreadsConfig;
 use nav_pipeline::manifest::Manifest;
 use nav_stats::Summary;
 use serde::Serialize;
@@ -78,6 +79,8 @@ pub struct Report {
     pub gate_rejects: usize,
     /// Backbone threads.
     pub threads: u32,
+    /// Threads sharing each matrix product (`[threads] matmul`).
+    pub matmul_threads: u32,
     /// The refine stage on acquisitions and on the other frames.
     pub refine_split: RefineSplit,
     /// Transport send → receive with the event wake-up the node uses, when measured.
@@ -149,7 +152,7 @@ pub fn total(v: &[u32]) -> Total {
 /// the pipeline at each wrap) and collects the stage latencies.
 pub fn measure(
     mut p: Pipeline,
-    threads: u32,
+    threads: &ThreadsConfig,
     manifest: &Manifest,
     set: &FrameSet,
     frames: usize,
@@ -223,7 +226,8 @@ pub fn measure(
         valid_poses,
         rejected_frames,
         gate_rejects,
-        threads,
+        threads: threads.backbones,
+        matmul_threads: threads.matmul,
         refine_split: RefineSplit {
             acquisitions: refine_acquired.len(),
             acquisition: total(&refine_acquired),

@@ -19,6 +19,7 @@ use std::process::ExitCode;
 
 use nav_pipeline::Pipeline;
 use nav_pipeline::backbones::pin_current_thread;
+use nav_pipeline::config::MAX_MATMUL_THREADS;
 
 pub use args::BenchArgs;
 pub use frames::FrameSet;
@@ -75,6 +76,13 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         anyhow::ensure!(matches!(t, 1 | 2), "--threads {t}: must be 1 or 2");
         cfg.threads.backbones = t;
     }
+    if let Some(t) = a.matmul {
+        anyhow::ensure!(
+            (1..=MAX_MATMUL_THREADS).contains(&t),
+            "--matmul {t}: must be 1 to {MAX_MATMUL_THREADS}"
+        );
+        cfg.threads.matmul = t;
+    }
     if let Some(p) = a.period_ms {
         anyhow::ensure!(
             p.is_finite() && p > 0.0,
@@ -85,13 +93,6 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         anyhow::ensure!(
             g.is_finite() && g > 0.0,
             "--peak-gflops {g}: must be a positive number"
-        );
-    }
-    if let Some(core) = a.pin.or(cfg.threads.pin_cores.first().copied()) {
-        anyhow::ensure!(
-            pin_current_thread(core),
-            "--pin {core}: cannot pin to that core (this machine has {} cores)",
-            std::thread::available_parallelism().map_or(0, |n| n.get())
         );
     }
     if let (Some(n), None, None) = (a.distinct, &a.recording, &a.scenario) {
@@ -107,7 +108,16 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     let frames = a.frames.max(1);
     let set = frame_set(&a, &cfg, (frames + 10).min(distinct))?;
     let pipeline = crate::build_pipeline(&cfg, &manifest)?;
-    let mut report = measure(pipeline, cfg.threads.backbones, &manifest, &set, frames)?;
+    // pinned after the pipeline is built: the threads it starts (second backbone, `matmul` pool)
+    // keep the process's cores unless the config pins them, rather than inherit this one core
+    if let Some(core) = a.pin.or(cfg.threads.pin_cores.first().copied()) {
+        anyhow::ensure!(
+            pin_current_thread(core),
+            "--pin {core}: cannot pin to that core (this machine has {} cores)",
+            std::thread::available_parallelism().map_or(0, |n| n.get())
+        );
+    }
+    let mut report = measure(pipeline, &cfg.threads, &manifest, &set, frames)?;
     if a.transport {
         let n = a.frames.clamp(1, 2000);
         use transport::Wake;
@@ -123,7 +133,11 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     report.budget = Some(budget::budget(&report, period_us));
     report.peak = a.peak_gflops.map(|g| budget::peak(&report, g));
     if a.nodes {
-        report.nodes = Some(profile::profile_nodes(&manifest, frames.min(500))?);
+        report.nodes = Some(profile::profile_nodes(
+            &manifest,
+            frames.min(500),
+            cfg.threads.matmul,
+        )?);
     }
     if let Some(path) = &a.histogram {
         write_histogram(path, &report, &manifest)?;
@@ -150,7 +164,7 @@ pub fn check_budget(
 ) -> anyhow::Result<measure::Report> {
     measure(
         pipeline,
-        cfg.threads.backbones,
+        &cfg.threads,
         manifest,
         &FrameSet::synthetic(cfg, 4)?,
         frames,

@@ -7,9 +7,10 @@ use super::measure::Report;
 /// Prints `report` as the table engineers read.
 pub fn print_report(report: &Report, manifest: &Manifest) {
     outln!(
-        "nav-node bench: {} frames, {} backbone thread(s), model {}",
+        "nav-node bench: {} frames, {} backbone thread(s), {} thread(s) per matrix product, model {}",
         report.frames,
         report.threads,
+        report.matmul_threads,
         manifest.path.display()
     );
     outln!(

@@ -32,14 +32,21 @@ fn node_detail(detail: &str) -> String {
     detail.chars().take(80).collect()
 }
 
-/// Profiles each model of `manifest` node by node over `runs` runs (after 10 of warm-up).
-pub fn profile_nodes(manifest: &Manifest, runs: usize) -> anyhow::Result<Vec<NodeStat>> {
+/// Profiles each model of `manifest` node by node over `runs` runs (after 10 of warm-up), with
+/// `matmul_threads` threads sharing each matrix product as in the pipeline.
+pub fn profile_nodes(
+    manifest: &Manifest,
+    runs: usize,
+    matmul_threads: u32,
+) -> anyhow::Result<Vec<NodeStat>> {
+    let pool = nav_pipeline::inference::matmul_pool(matmul_threads, &[])?;
     let mut out = Vec::new();
     for key in ["rgb", "depth", "recurrent"] {
         let spec = manifest.files.get(key).ok_or_else(|| {
             anyhow::anyhow!("manifest {}: no `{key}` file", manifest.path.display())
         })?;
         let mut stage = Stage::load(key, manifest, spec)?;
+        stage.set_executor(pool.clone());
         let nodes = stage.nodes()?;
         let slots = nodes.iter().map(|n| n.id + 1).max().unwrap_or(0);
         let mut times = vec![Vec::with_capacity(runs); slots];
