@@ -117,27 +117,45 @@ pub fn preprocess_depth(
     let ds = n.downsample.max(1);
     let ow = w / ds;
     let (scale, invalid) = (n.scale as f32, n.invalid_value as f32);
+    let oh = h / ds;
+    let max = limits.max_depth_m;
+    let plausible = |d: f32| d.is_finite() && (0.0..=max).contains(&d);
     let mut valid = 0u32;
-    // a pass over every pixel: checks, and the block maxima (in metres) into `out`
+    // a pass over each row: its checks (branch-free, so they vectorise), then its block maxima
+    // (in metres) into `out`, in the order of the pixels
     out.fill(0.0);
     for y in 0..h {
         let row = &payload[p.offset as usize + y * p.stride as usize..][..w * 4];
+        let depth = |b: &[u8]| f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        let (mut ok, mut n) = (true, 0u32);
+        for b in row.chunks_exact(4) {
+            let d = depth(b);
+            ok &= plausible(d);
+            n += u32::from(d != NAV_DEPTH_INVALID);
+        }
+        if !ok {
+            let (x, d) = row
+                .chunks_exact(4)
+                .map(depth)
+                .enumerate()
+                .find(|&(_, d)| !plausible(d))
+                .expect("a pixel failed the check");
+            return Err(FrameFault::DepthNotFinite {
+                index: (y * w + x) as u32,
+                value: d,
+            });
+        }
+        valid += n;
         let oy = y / ds;
-        for (x, b) in row.chunks_exact(4).enumerate() {
-            let d = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-            if !(d.is_finite() && (0.0..=limits.max_depth_m).contains(&d)) {
-                return Err(FrameFault::DepthNotFinite {
-                    index: (y * w + x) as u32,
-                    value: d,
-                });
-            }
-            if d != NAV_DEPTH_INVALID {
-                valid += 1;
-            }
-            let ox = x / ds;
-            if ox < ow && oy < h / ds {
-                let o = &mut out[oy * ow + ox];
-                *o = o.max(d);
+        if oy < oh {
+            // `ow` whole blocks; the remainder of the row is dropped
+            for (o, block) in out[oy * ow..][..ow]
+                .iter_mut()
+                .zip(row.chunks_exact(4 * ds))
+            {
+                for b in block.chunks_exact(4) {
+                    *o = o.max(depth(b));
+                }
             }
         }
     }
@@ -274,5 +292,124 @@ mod tests {
         let mut dout = vec![0f32; 2];
         preprocess_depth(&payload, &depth, &n, &lim, &mut dout).unwrap();
         assert_eq!(dout, vec![3.0 * 0.5, 4.0 * 0.5]);
+    }
+
+    /// The depth pass, written pixel by pixel: the block maximum of the pixels inside whole
+    /// blocks, the count of valid pixels, the first implausible pixel in scan order.
+    fn depth_reference(
+        d: &[f32],
+        (w, h): (usize, usize),
+        n: &DepthNorm,
+        lim: &ContentLimits,
+    ) -> Result<Vec<f32>, FrameFault> {
+        let ds = n.downsample.max(1);
+        let (ow, oh) = (w / ds, h / ds);
+        let mut out = vec![0f32; ow * oh];
+        let mut valid = 0;
+        for (i, &v) in d.iter().enumerate() {
+            if !(v.is_finite() && (0.0..=lim.max_depth_m).contains(&v)) {
+                return Err(FrameFault::DepthNotFinite {
+                    index: i as u32,
+                    value: v,
+                });
+            }
+            valid += u32::from(v != NAV_DEPTH_INVALID);
+            let (ox, oy) = (i % w / ds, i / w / ds);
+            if ox < ow && oy < oh {
+                out[oy * ow + ox] = out[oy * ow + ox].max(v);
+            }
+        }
+        if valid < lim.min_valid_depth {
+            return Err(FrameFault::DepthEmpty {
+                valid,
+                needed: lim.min_valid_depth,
+            });
+        }
+        Ok(out
+            .into_iter()
+            .map(|v| {
+                if v == NAV_DEPTH_INVALID {
+                    n.invalid_value as f32
+                } else {
+                    v * n.scale as f32
+                }
+            })
+            .collect())
+    }
+
+    #[test]
+    fn the_depth_pass_is_the_pixel_by_pixel_reduction_bit_for_bit() {
+        let lim = ContentLimits {
+            min_valid_depth: 4,
+            blank_spread_dn: 0,
+            max_depth_m: 50.0,
+        };
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 40) as u32
+        };
+        for (w, h, ds) in [
+            (5, 3, 2),
+            (7, 8, 3),
+            (203, 141, 2),
+            (203, 141, 1),
+            (9, 9, 4),
+        ] {
+            let n = DepthNorm {
+                image: None,
+                downsample: ds,
+                scale: 0.26,
+                invalid_value: -1.0,
+            };
+            // rows padded to a stride, after 12 bytes of something else
+            let stride = 4 * w + 8;
+            let plane = ImagePlane {
+                offset: 12,
+                width: w as u32,
+                height: h as u32,
+                stride: stride as u32,
+                format: NAV_PIXEL_FORMAT_DEPTH_F32,
+                reserved: 0,
+            };
+            // a third invalid, the rest 0.1–50 m, with -0.0 (a valid depth that is not > 0)
+            let mut d: Vec<f32> = (0..w * h)
+                .map(|_| match next() % 3 {
+                    0 => NAV_DEPTH_INVALID,
+                    _ => 0.1 + (next() % 49_900) as f32 * 1e-3,
+                })
+                .collect();
+            d[w * h / 2] = -0.0;
+            let write = |d: &[f32]| {
+                let mut payload = vec![0xAAu8; 12 + stride * h];
+                for (i, v) in d.iter().enumerate() {
+                    let at = 12 + (i / w) * stride + 4 * (i % w);
+                    payload[at..at + 4].copy_from_slice(&v.to_le_bytes());
+                }
+                payload
+            };
+            let mut out = vec![f32::NAN; (w / ds) * (h / ds)];
+            let got = preprocess_depth(&write(&d), &plane, &n, &lim, &mut out).map(|_| out.clone());
+            let want = depth_reference(&d, (w, h), &n, &lim);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                got.as_deref().map(bits),
+                want.as_deref().map(bits),
+                "{w}x{h}, blocks of {ds}"
+            );
+            // implausible pixels late in a row and early in the next: the first one is named
+            for (at, bad) in [(w * h - 1, f32::INFINITY), (w + 1, 51.0), (w - 1, f32::NAN)] {
+                d[at] = bad;
+                let got = preprocess_depth(&write(&d), &plane, &n, &lim, &mut out);
+                let want = depth_reference(&d, (w, h), &n, &lim);
+                assert_eq!(
+                    format!("{got:?}"),
+                    format!("{:?}", want.map(|_| ())),
+                    "{w}x{h}: pixel {at} = {bad}"
+                );
+            }
+        }
     }
 }
