@@ -294,6 +294,69 @@ mod tests {
         assert_eq!(dout, vec![3.0 * 0.5, 4.0 * 0.5]);
     }
 
+    #[test]
+    fn the_rgb_pass_is_the_block_mean_through_the_tables_bit_for_bit() {
+        let lim = ContentLimits {
+            min_valid_depth: 0,
+            blank_spread_dn: 0,
+            max_depth_m: 50.0,
+        };
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut byte = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 56) as u8
+        };
+        // odd sizes (the last column and row dropped), padded strides, 2×2 and 1×1 blocks
+        for (w, h, ds) in [
+            (405, 281, 2),
+            (513, 5, 2),
+            (516, 4, 2),
+            (7, 3, 2),
+            (9, 4, 1),
+        ] {
+            let norm = RgbNorm {
+                image: None,
+                downsample: ds,
+                scale: 1.0 / 255.0,
+                mean: [0.485, 0.456, 0.406],
+                std: [0.229, 0.224, 0.225],
+            };
+            let k = RgbCoeffs::new(&norm);
+            let stride = 3 * w + 5;
+            let plane = ImagePlane {
+                offset: 7,
+                width: w as u32,
+                height: h as u32,
+                stride: stride as u32,
+                format: NAV_PIXEL_FORMAT_RGB8,
+                reserved: 0,
+            };
+            let payload: Vec<u8> = (0..7 + stride * h).map(|_| byte()).collect();
+            let (ow, oh) = (w / ds, h / ds);
+            let mut out = vec![f32::NAN; 3 * ow * oh];
+            preprocess_rgb(&payload, &plane, &k, &lim, &mut out).unwrap();
+            for (c, y, x) in
+                (0..3).flat_map(|c| (0..oh).flat_map(move |y| (0..ow).map(move |x| (c, y, x))))
+            {
+                let sum: usize = (0..ds * ds)
+                    .map(|i| {
+                        let (py, px) = (y * ds + i / ds, x * ds + i % ds);
+                        payload[7 + py * stride + 3 * px + c] as usize
+                    })
+                    .sum();
+                let want = ((sum as f64 / (ds * ds) as f64 * norm.scale - norm.mean[c])
+                    / norm.std[c]) as f32;
+                assert_eq!(
+                    out[(c * oh + y) * ow + x].to_bits(),
+                    want.to_bits(),
+                    "{w}x{h}, channel {c}, block ({x}, {y})"
+                );
+            }
+        }
+    }
+
     /// The depth pass, written pixel by pixel: the block maximum of the pixels inside whole
     /// blocks, the count of valid pixels, the first implausible pixel in scan order.
     fn depth_reference(
