@@ -127,11 +127,11 @@ pub fn preprocess_depth(
     for y in 0..h {
         let row = &payload[p.offset as usize + y * p.stride as usize..][..w * 4];
         let depth = |b: &[u8]| f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-        let (mut ok, mut n) = (true, 0u32);
+        let (mut ok, mut row_valid) = (true, 0u32);
         for b in row.chunks_exact(4) {
             let d = depth(b);
             ok &= plausible(d);
-            n += u32::from(d != NAV_DEPTH_INVALID);
+            row_valid += u32::from(d != NAV_DEPTH_INVALID);
         }
         if !ok {
             let (x, d) = row
@@ -145,7 +145,7 @@ pub fn preprocess_depth(
                 value: d,
             });
         }
-        valid += n;
+        valid += row_valid;
         let oy = y / ds;
         if oy < oh {
             // `ow` whole blocks; the remainder of the row is dropped
