@@ -120,13 +120,13 @@ pub fn preprocess_depth(
     let oh = h / ds;
     let max = limits.max_depth_m;
     let plausible = |d: f32| d.is_finite() && (0.0..=max).contains(&d);
+    let depth = |b: &[u8]| f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
     let mut valid = 0u32;
     // a pass over each row: its checks (branch-free, so they vectorise), then its block maxima
     // (in metres) into `out`, in the order of the pixels
     out.fill(0.0);
     for y in 0..h {
         let row = &payload[p.offset as usize + y * p.stride as usize..][..w * 4];
-        let depth = |b: &[u8]| f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         let (mut ok, mut row_valid) = (true, 0u32);
         for b in row.chunks_exact(4) {
             let d = depth(b);
@@ -294,6 +294,16 @@ mod tests {
         assert_eq!(dout, vec![3.0 * 0.5, 4.0 * 0.5]);
     }
 
+    /// A fixed sequence of pseudo-random values (a 64-bit LCG), for test planes.
+    fn lcg(mut state: u64) -> impl FnMut() -> u64 {
+        move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            state
+        }
+    }
+
     #[test]
     fn the_rgb_pass_is_the_block_mean_through_the_tables_bit_for_bit() {
         let lim = ContentLimits {
@@ -301,13 +311,8 @@ mod tests {
             blank_spread_dn: 0,
             max_depth_m: 50.0,
         };
-        let mut state = 0x2545_F491_4F6C_DD1Du64;
-        let mut byte = move || {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            (state >> 56) as u8
-        };
+        let mut next = lcg(0x2545_F491_4F6C_DD1D);
+        let mut byte = move || (next() >> 56) as u8;
         // odd sizes (the last column and row dropped), padded strides, 2×2 and 1×1 blocks
         for (w, h, ds) in [
             (405, 281, 2),
@@ -407,13 +412,8 @@ mod tests {
             blank_spread_dn: 0,
             max_depth_m: 50.0,
         };
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = move || {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            (state >> 40) as u32
-        };
+        let mut random = lcg(0x9E37_79B9_7F4A_7C15);
+        let mut next = move || (random() >> 40) as u32;
         for (w, h, ds) in [
             (5, 3, 2),
             (7, 8, 3),
