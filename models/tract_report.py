@@ -8,8 +8,9 @@ time does not depend on their values), times each in onnxruntime (one intra- and
 thread) and in tract (nav-node's `onnx_time` example: the way the node loads a model, concrete
 input shape, `into_optimized`, one thread), both pinned to the same core, and prints a Markdown
 table: the matrix-product shape tract runs (m output channels, k = input channels x kernel, n
-output pixels), MFLOP, p50 in each runtime (best of --repeats runs of --runs), the ratio and the
-GFLOP/s each reaches. Needs onnx, onnxruntime and numpy (models/.venv has them; no torch) and
+output pixels), MFLOP, p50 in each runtime (best of --repeats runs of --runs), the ratio, the
+GFLOP/s each reaches and the operators of tract's plan (those with 1 % of the run or more). Needs
+onnx, onnxruntime and numpy (models/.venv has them; no torch) and
 
   cargo build --release -p nav-pipeline --example onnx_time
 
@@ -39,6 +40,14 @@ CONVS = [
     ("rgb conv2", (1, 16, 70, 101), 32, 3, 2, 1),
     ("rgb conv3", (1, 32, 35, 51), 64, 3, 2, 1),
     ("depth conv1", (1, 1, 70, 101), 16, 3, 2, 1),
+]
+# layers that tract 0.23.10 plans as its direct convolution (`DirectSpatialConv`: at most 64
+# inputs per output point, output rows of at least 128, a stride along W of at most 2), for
+# contrast: the same kernel and channels as rgb conv1 / depth conv1 but at stride 1, so the
+# output rows are 202 and 203 wide
+DIRECT = [
+    ("rgb conv1 at stride 1, 3x3", (1, 3, 140, 202), 16, 3, 1, 1),
+    ("depth conv1 at stride 1, full-size map", (1, 1, 141, 203), 16, 3, 1, 1),
 ]
 
 
@@ -78,6 +87,13 @@ def tract_p50(timer, path, shape, runs, core):
     return json.loads(out)["p50_us"]
 
 
+def tract_plan(timer, path, shape, core):
+    """The operators tract runs for the case (those with at least 1 % of the run), in order."""
+    out = subprocess.run(["taskset", "-c", str(core), timer, path, ",".join(map(str, shape)), "50", "--nodes"],
+                         check=True, capture_output=True, text=True).stdout
+    return " + ".join(n["op"] for n in json.loads(out)["nodes"] if n["op"] != "Source")
+
+
 def main():
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -93,26 +109,27 @@ def main():
     os.makedirs(out, exist_ok=True)
     rng = np.random.default_rng(7)
     cases = []
-    for name, shape, co, k, s, pad in CONVS:
+    for name, shape, co, k, s, pad in CONVS + DIRECT:
         g, mkn = conv_model(shape, co, k, s, pad, rng)
         cases.append((f"{name}: Conv {shape[1]}->{co}, {k}x{k}/{s} pad {pad} on {'x'.join(map(str, shape))}",
                       g, shape, mkn))
     m, kk, n = cases[0][3]
     g, mkn = matmul_model(n, kk, m, rng)
-    cases.append((f"rgb conv1 as MatMul [{n}x{kk}] x [{kk}x{m}] (patches gathered beforehand)", g, (n, kk), mkn))
+    cases.insert(len(CONVS), (f"rgb conv1 as MatMul [{n}x{kk}] x [{kk}x{m}] (patches gathered beforehand)", g, (n, kk), mkn))
     os.sched_setaffinity(0, {a.core})
     print(f"one thread, core {a.core}, best p50 of {a.repeats} x {a.runs} runs; files in {out}\n")
-    print("| case | m, k, n | MFLOP | onnxruntime p50 µs | tract p50 µs | tract / onnxruntime | GFLOP/s onnxruntime / tract |")
-    print("|---|---|---|---|---|---|---|")
+    print("| case | m, k, n | MFLOP | onnxruntime p50 µs | tract p50 µs | tract / onnxruntime | GFLOP/s onnxruntime / tract | tract's plan |")
+    print("|---|---|---|---|---|---|---|---|")
     for i, (label, g, shape, (m, kk, n)) in enumerate(cases):
         path = os.path.join(out, f"case{i}.onnx")
         save(g, path)
         x = np.random.default_rng(i).standard_normal(shape).astype(np.float32)
         ort = min(float(np.median(ort_times(path, lambda sess: {"x": x}, a.runs))) for _ in range(a.repeats))
         tr = min(tract_p50(a.timer, path, shape, a.runs, a.core) for _ in range(a.repeats))
+        plan = tract_plan(a.timer, path, shape, a.core)
         mflop = 2 * m * kk * n / 1e6
         print(f"| {label} | {m}, {kk}, {n} | {mflop:.1f} | {ort:.0f} | {tr:.0f} | {tr / ort:.2f} | "
-              f"{mflop / ort * 1e3:.0f} / {mflop / tr * 1e3:.0f} |", flush=True)
+              f"{mflop / ort * 1e3:.0f} / {mflop / tr * 1e3:.0f} | {plan} |", flush=True)
 
 
 if __name__ == "__main__":
