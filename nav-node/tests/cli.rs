@@ -203,6 +203,54 @@ fn bench_json_has_the_keys_scripts_read_and_the_budget_sets_the_exit_code() {
 }
 
 #[test]
+fn bench_transport_puts_its_sender_on_a_core_of_its_own_and_says_where() {
+    // with the receiver pinned, the sender takes another core of this process's: a camera or
+    // sim-feeder process has one of its own, and the two threads on one core would measure the
+    // scheduler's hand-over between them instead
+    let args = ["--frames", "20", "--transport", "--pin", "0", "--json"];
+    let (code, out, err) = bench(&args);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    for key in ["transport", "transport_polling"] {
+        assert!(v[key]["p99_us"].as_u64().is_some(), "{key}: {v}");
+    }
+    assert_eq!(v["transport_receiver_core"], 0);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let sender = v["transport_sender_core"].as_u64().unwrap();
+    if cores >= 2 {
+        assert_ne!(sender, 0, "{v}");
+    } else {
+        assert_eq!(sender, 0, "{v}");
+    }
+    // asked for the receiver's core, it says so beside the figures
+    let (code, out, err) = bench(&[
+        "--frames",
+        "5",
+        "--transport",
+        "--pin",
+        "0",
+        "--sender-core",
+        "0",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        out.contains("transport: receiver on core 0, sender on core 0, the receiver's"),
+        "{out}"
+    );
+    // a core the machine does not have is named
+    let (code, _, err) = bench(&["--frames", "5", "--transport", "--sender-core", "1000"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("sender to core 1000") && err.contains("--sender-core"),
+        "{err}"
+    );
+    // and it means nothing without the transport
+    let (code, _, err) = bench(&["--frames", "5", "--sender-core", "1"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--transport"), "{err}");
+}
+
+#[test]
 fn a_refused_real_time_setting_stops_the_node_when_told_and_says_which_and_why() {
     let dir = tempfile::tempdir().unwrap();
     // no machine has core 1000: the pin is refused everywhere, so the test does not depend

@@ -47,6 +47,11 @@ pub struct BenchArgs {
     /// Pin the measuring thread to this core (overrides the config's first pinned core).
     #[arg(long)]
     pub pin: Option<usize>,
+    /// The core of the transport's sender thread, as the camera or sim-feeder process would have
+    /// one of its own [default: with the receiver pinned, the first other core this process may
+    /// use (the receiver's own when there is none, which the report says); else not pinned].
+    #[arg(long, requires = "transport")]
+    pub sender_core: Option<usize>,
     /// Budget check against this frame period, ms (default: the config's deadline): margin per
     /// stage and in total; exit code 3 when the total p99.9 does not fit.
     #[arg(long)]

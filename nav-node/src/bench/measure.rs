@@ -96,6 +96,12 @@ pub struct Report {
     /// The spin of `transport_spin`, µs.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub transport_spin_us: Option<f64>,
+    /// The core of the transport's receiver (the bench's pinned core), when pinned.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub transport_receiver_core: Option<usize>,
+    /// The core of the transport's sender thread, when pinned.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub transport_sender_core: Option<usize>,
     /// CPU time of the whole process per measured frame (all threads), µs.
     pub cpu_us_per_frame: f64,
     /// Peak resident set size of the process, KiB (it includes `frames_bytes`).
@@ -237,6 +243,8 @@ pub fn measure(
         transport_polling: None,
         transport_spin: None,
         transport_spin_us: None,
+        transport_receiver_core: None,
+        transport_sender_core: None,
         cpu_us_per_frame,
         peak_rss_kib: peak_rss_kib(),
         frames_bytes: set.frames.iter().map(|(_, p)| p.len() as u64).sum(),

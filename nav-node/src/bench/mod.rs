@@ -108,9 +108,16 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     let frames = a.frames.max(1);
     let set = frame_set(&a, &cfg, (frames + 10).min(distinct))?;
     let pipeline = crate::build_pipeline(&cfg, &manifest)?;
+    // the cores this process may use, before this thread is pinned to one of them
+    let allowed: Vec<usize> = core_affinity::get_core_ids()
+        .unwrap_or_default()
+        .into_iter()
+        .map(|c| c.id)
+        .collect();
     // pinned after the pipeline is built: the threads it starts (second backbone, `matmul` pool)
     // keep the process's cores unless the config pins them, rather than inherit this one core
-    if let Some(core) = a.pin.or(cfg.threads.pin_cores.first().copied()) {
+    let receiver_core = a.pin.or(cfg.threads.pin_cores.first().copied());
+    if let Some(core) = receiver_core {
         anyhow::ensure!(
             pin_current_thread(core),
             "--pin {core}: cannot pin to that core (this machine has {} cores)",
@@ -121,13 +128,25 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     if a.transport {
         let n = a.frames.clamp(1, 2000);
         use transport::Wake;
-        report.transport = Some(transport::transport(&cfg, n, Wake::Event)?);
-        report.transport_polling = Some(transport::transport(&cfg, n, Wake::Poll)?);
+        // a sender on the receiver's core would measure the scheduler's hand-over between the
+        // two threads, not the transport between two processes on their own cores
+        let sender = a.sender_core.or_else(|| {
+            receiver_core.map(|r| allowed.iter().copied().find(|&c| c != r).unwrap_or(r))
+        });
+        report.transport = Some(transport::transport(&cfg, n, Wake::Event, sender)?);
+        report.transport_polling = Some(transport::transport(&cfg, n, Wake::Poll, sender)?);
         if cfg.timing.spin_us > 0.0 {
             let spin = std::time::Duration::from_secs_f64(cfg.timing.spin_us * 1e-6);
-            report.transport_spin = Some(transport::transport(&cfg, n, Wake::SpinThenEvent(spin))?);
+            report.transport_spin = Some(transport::transport(
+                &cfg,
+                n,
+                Wake::SpinThenEvent(spin),
+                sender,
+            )?);
             report.transport_spin_us = Some(cfg.timing.spin_us);
         }
+        report.transport_receiver_core = receiver_core;
+        report.transport_sender_core = sender;
     }
     let period_us = a.period_ms.unwrap_or(cfg.timing.deadline_ms) * 1e3;
     report.budget = Some(budget::budget(&report, period_us));

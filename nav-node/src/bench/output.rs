@@ -79,6 +79,20 @@ pub fn print_report(report: &Report, manifest: &Manifest) {
         "spin {} µs, then event wake-up",
         report.transport_spin_us.unwrap_or(0.0)
     );
+    if report.transport.is_some() {
+        let sender = match (report.transport_receiver_core, report.transport_sender_core) {
+            (Some(r), Some(s)) if r == s => format!(
+                "on core {s}, the receiver's (the figures include the two threads' hand-over \
+                 on one core)"
+            ),
+            (_, Some(s)) => format!("on core {s}"),
+            _ => "not pinned".to_string(),
+        };
+        let receiver = report
+            .transport_receiver_core
+            .map_or("not pinned".to_string(), |r| format!("on core {r}"));
+        outln!("  transport: receiver {receiver}, sender {sender}");
+    }
     for (t, how) in [
         (&report.transport, "event wake-up"),
         (&report.transport_polling, "receiver spinning"),

@@ -9,6 +9,7 @@ use super::frames::FrameSet;
 use super::measure::{Total, total};
 use crate::config::Config;
 use crate::sys::monotonic_ns;
+use nav_pipeline::backbones::pin_current_thread;
 
 /// How the receiver waits for the next frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,9 +22,20 @@ pub enum Wake {
     SpinThenEvent(Duration),
 }
 
+/// µs from a frame's send time to now.
+fn since_us(t_ns: u64) -> u32 {
+    (monotonic_ns().saturating_sub(t_ns) / 1000) as u32
+}
+
 /// Send → receive latency of default-geometry frames between two threads over iceoryx2, the
-/// receiver waiting as `wake` says. The sender sends one frame every 2 ms.
-pub fn transport(cfg: &Config, frames: usize, wake: Wake) -> anyhow::Result<Total> {
+/// receiver (the calling thread, on its core) waiting as `wake` says, the sender pinned to
+/// `sender_core` when given. The sender sends one frame every 2 ms.
+pub fn transport(
+    cfg: &Config,
+    frames: usize,
+    wake: Wake,
+    sender_core: Option<usize>,
+) -> anyhow::Result<Total> {
     fn fail(what: &str, e: impl std::error::Error + Send + Sync + 'static) -> anyhow::Error {
         anyhow::Error::new(e).context(format!("transport bench: {what} on `{NAV_FRAMES_SERVICE}`"))
     }
@@ -48,6 +60,14 @@ pub fn transport(cfg: &Config, frames: usize, wake: Wake) -> anyhow::Result<Tota
     let listener = nav_ipc::listener(&node, NAV_FRAMES_SERVICE)?;
     let ipc2 = ipc.clone();
     let sender = std::thread::spawn(move || -> anyhow::Result<()> {
+        if let Some(c) = sender_core {
+            anyhow::ensure!(
+                pin_current_thread(c),
+                "transport bench: cannot pin the sender to core {c} (--sender-core; this \
+                 machine has {} cores)",
+                std::thread::available_parallelism().map_or(0, |n| n.get())
+            );
+        }
         let node = ipc2.node("nav-bench-pub")?;
         let service = nav_ipc::frames(&node)?;
         let publisher = service
@@ -87,8 +107,7 @@ pub fn transport(cfg: &Config, frames: usize, wake: Wake) -> anyhow::Result<Tota
                 let mut came = false;
                 while Instant::now() < until {
                     if let Some(s) = sub.receive().map_err(|e| fail("receive", e))? {
-                        let now = monotonic_ns();
-                        lat.push((now.saturating_sub(s.user_header().t_ns) / 1000) as u32);
+                        lat.push(since_us(s.user_header().t_ns));
                         came = true;
                         break;
                     }
@@ -100,12 +119,19 @@ pub fn transport(cfg: &Config, frames: usize, wake: Wake) -> anyhow::Result<Tota
             }
         }
         while let Some(s) = sub.receive().map_err(|e| fail("receive", e))? {
-            let now = monotonic_ns();
-            lat.push((now.saturating_sub(s.user_header().t_ns) / 1000) as u32);
+            lat.push(since_us(s.user_header().t_ns));
         }
         if let Wake::SpinThenEvent(_) = wake {
             // after the frame, as the node does: the events of frames taken by the spin
             let _ = listener.try_wait(|_| {});
+        }
+        if sender.is_finished() {
+            // everything it sent is in the queue: take the rest, and do not wait out the
+            // deadline for a sender that stopped early (its error is returned below)
+            while let Some(s) = sub.receive().map_err(|e| fail("receive", e))? {
+                lat.push(since_us(s.user_header().t_ns));
+            }
+            break;
         }
     }
     sender
