@@ -156,6 +156,12 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
             &manifest,
             frames.min(500),
             cfg.threads.matmul,
+            // the pipeline's pool has the config's cores, or floats over the process's
+            if cfg.threads.pin_cores.is_empty() {
+                &allowed
+            } else {
+                &cfg.threads.pin_cores
+            },
         )?);
     }
     if let Some(path) = &a.histogram {

@@ -33,13 +33,16 @@ fn node_detail(detail: &str) -> String {
 }
 
 /// Profiles each model of `manifest` node by node over `runs` runs (after 10 of warm-up), with
-/// `matmul_threads` threads sharing each matrix product as in the pipeline.
+/// `matmul_threads` threads sharing each matrix product as in the pipeline, pinned to
+/// `pool_cores` in turn (the caller may be pinned to one core, which unpinned workers would
+/// inherit).
 pub fn profile_nodes(
     manifest: &Manifest,
     runs: usize,
     matmul_threads: u32,
+    pool_cores: &[usize],
 ) -> anyhow::Result<Vec<NodeStat>> {
-    let pool = nav_pipeline::inference::matmul_pool(matmul_threads, &[])?;
+    let pool = nav_pipeline::inference::matmul_pool(matmul_threads, pool_cores)?;
     let mut out = Vec::new();
     for key in ["rgb", "depth", "recurrent"] {
         let spec = manifest.files.get(key).ok_or_else(|| {
