@@ -215,7 +215,8 @@ fn bench_transport_puts_its_sender_on_a_core_of_its_own_and_says_where() {
         assert!(v[key]["p99_us"].as_u64().is_some(), "{key}: {v}");
     }
     assert_eq!(v["transport_receiver_core"], 0);
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // the cores this test may use, as the bench counts them (its affinity, not a CPU quota)
+    let cores = core_affinity::get_core_ids().map_or(1, |c| c.len());
     let sender = v["transport_sender_core"].as_u64().unwrap();
     if cores >= 2 {
         assert_ne!(sender, 0, "{v}");
