@@ -373,6 +373,24 @@ mod tests {
                 format!("config /etc/nav/x.toml: `threads.matmul` = {bad} must be 1..=16")
             );
         }
+        // one pinned core for two threads: they would share it
+        for threads in ["backbones = 2", "matmul = 2 "] {
+            let key = threads.split(' ').next().unwrap();
+            let t = default_text()
+                .replace("pin_cores = []", "pin_cores = [2]")
+                .replace(&format!("{key} = 1"), threads);
+            let e = Config::parse(&t, p).unwrap_err().to_string();
+            assert!(
+                e.starts_with("config /etc/nav/x.toml: `threads.pin_cores` = [2] lists one core")
+                    && e.contains("list a second core"),
+                "{threads}: {e}"
+            );
+            // with a second core, or none, it is taken
+            let two = t.replace("pin_cores = [2]", "pin_cores = [2, 3]");
+            assert!(Config::parse(&two, p).is_ok(), "{threads}");
+        }
+        let one = default_text().replace("pin_cores = []", "pin_cores = [2]");
+        assert!(Config::parse(&one, p).is_ok());
         let t = default_text().replace("contour_iterations = 3 ", "contour_iterations = 1000 ");
         assert_eq!(
             Config::parse(&t, p).unwrap_err().to_string(),

@@ -493,6 +493,18 @@ impl PipelineConfig {
                 "lists at most 2 cores",
             );
         }
+        // the second backbone thread inherits the main thread's core when it has none of its
+        // own, and the `matmul` threads take the listed cores in turn
+        if self.threads.pin_cores.len() == 1
+            && (self.threads.backbones == 2 || self.threads.matmul > 1)
+        {
+            return bad(
+                "threads.pin_cores",
+                format!("{:?}", self.threads.pin_cores),
+                "lists one core for several threads (`threads.backbones` = 2 or `threads.matmul` \
+                 > 1), which would all run on it: list a second core, or none, or run one thread",
+            );
+        }
         Ok(())
     }
 }
