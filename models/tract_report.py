@@ -51,14 +51,24 @@ DIRECT = [
 ]
 
 
-def conv_model(shape, co, k, s, p, rng):
+# a ReLU after the convolution, as in the flight model: tract fuses it into the 1x1
+# convolution's product, and runs it as an operator of its own after an im2col one
+RELU = [
+    ("rgb conv1", (1, 3, 140, 202), 16, 5, 2, 2),
+    ("the flight model's last conv, 1x1", (1, 128, 5, 7), 32, 1, 1, 0),
+]
+
+
+def conv_model(shape, co, k, s, p, rng, relu=False):
     ci = shape[1]
     w = numpy_helper.from_array((rng.standard_normal((co, ci, k, k)) * 0.1).astype(np.float32), "w")
     b = numpy_helper.from_array(np.zeros(co, np.float32), "b")
-    node = helper.make_node("Conv", ["x", "w", "b"], ["y"], kernel_shape=[k, k], strides=[s, s], pads=[p] * 4)
+    node = helper.make_node("Conv", ["x", "w", "b"], ["c" if relu else "y"], kernel_shape=[k, k],
+                            strides=[s, s], pads=[p] * 4)
     oh, ow = (shape[2] + 2 * p - k) // s + 1, (shape[3] + 2 * p - k) // s + 1
+    nodes = [node, helper.make_node("Relu", ["c"], ["y"])] if relu else [node]
     g = helper.make_graph(
-        [node], "conv", [helper.make_tensor_value_info("x", TensorProto.FLOAT, list(shape))],
+        nodes, "conv", [helper.make_tensor_value_info("x", TensorProto.FLOAT, list(shape))],
         [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1, co, oh, ow])], [w, b])
     mkn = (co, ci * k * k, oh * ow)
     return g, mkn
@@ -109,10 +119,10 @@ def main():
     os.makedirs(out, exist_ok=True)
     rng = np.random.default_rng(7)
     cases = []
-    for name, shape, co, k, s, pad in CONVS + DIRECT:
-        g, mkn = conv_model(shape, co, k, s, pad, rng)
-        cases.append((f"{name}: Conv {shape[1]}->{co}, {k}x{k}/{s} pad {pad} on {'x'.join(map(str, shape))}",
-                      g, shape, mkn))
+    for (name, shape, co, k, s, pad), relu in [(c, False) for c in CONVS + DIRECT] + [(c, True) for c in RELU]:
+        g, mkn = conv_model(shape, co, k, s, pad, rng, relu)
+        cases.append((f"{name}: Conv {shape[1]}->{co}, {k}x{k}/{s} pad {pad} on {'x'.join(map(str, shape))}"
+                      + (" + Relu" if relu else ""), g, shape, mkn))
     m, kk, n = cases[0][3]
     g, mkn = matmul_model(n, kk, m, rng)
     cases.insert(len(CONVS), (f"rgb conv1 as MatMul [{n}x{kk}] x [{kk}x{m}] (patches gathered beforehand)", g, (n, kk), mkn))
