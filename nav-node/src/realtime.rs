@@ -39,7 +39,8 @@ fn main_core_refused(core: usize) -> Refused {
     }
 }
 
-fn allowed_cores() -> Vec<usize> {
+/// The cores this thread may run on (its affinity mask).
+pub fn allowed_cores() -> Vec<usize> {
     core_affinity::get_core_ids()
         .unwrap_or_default()
         .iter()

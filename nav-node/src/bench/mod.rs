@@ -109,11 +109,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
     let set = frame_set(&a, &cfg, (frames + 10).min(distinct))?;
     let pipeline = crate::build_pipeline(&cfg, &manifest)?;
     // the cores this process may use, before this thread is pinned to one of them
-    let allowed: Vec<usize> = core_affinity::get_core_ids()
-        .unwrap_or_default()
-        .into_iter()
-        .map(|c| c.id)
-        .collect();
+    let allowed = crate::realtime::allowed_cores();
     // pinned after the pipeline is built: the threads it starts (second backbone, `matmul` pool)
     // keep the process's cores unless the config pins them, rather than inherit this one core
     let receiver_core = a.pin.or(cfg.threads.pin_cores.first().copied());

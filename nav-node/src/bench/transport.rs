@@ -118,6 +118,10 @@ pub fn transport(
                 }
             }
         }
+        // a sender that has stopped has put everything it sent in the queue: once that is
+        // taken, do not wait out the deadline for one that stopped early (its error is
+        // returned below)
+        let stopped = sender.is_finished();
         while let Some(s) = sub.receive().map_err(|e| fail("receive", e))? {
             lat.push(since_us(s.user_header().t_ns));
         }
@@ -125,12 +129,7 @@ pub fn transport(
             // after the frame, as the node does: the events of frames taken by the spin
             let _ = listener.try_wait(|_| {});
         }
-        if sender.is_finished() {
-            // everything it sent is in the queue: take the rest, and do not wait out the
-            // deadline for a sender that stopped early (its error is returned below)
-            while let Some(s) = sub.receive().map_err(|e| fail("receive", e))? {
-                lat.push(since_us(s.user_header().t_ns));
-            }
+        if stopped {
             break;
         }
     }
