@@ -50,3 +50,4 @@ mod rng;
 mod target;
 mod texture;
 pub mod trajectory;
+pub mod variation;

@@ -71,6 +71,8 @@ pub struct SceneOptions {
     pub no_noise: bool,
     /// Gaussian blur σ, pixels.
     pub blur_px: f32,
+    /// Variation profile the run samples from its seed (`None`: nominal).
+    pub variation: Option<crate::variation::Profile>,
 }
 
 impl SceneOptions {
