@@ -35,9 +35,11 @@ use crate::render::{DepthModel, Renderer, Scene, SensorModel};
 use crate::rng::{Rng, derive_seed};
 use crate::scenario::{self, DEFAULT_RATE_HZ, ScenarioKind, envelope_angles, lighting_for};
 use crate::target;
+use crate::variation::effects::{FrameMotion, apply_to_scene};
+use crate::variation::{Mix, Profile};
 
 /// Columns of every `labels.csv`.
-pub const LABEL_COLUMNS: [&str; 37] = [
+pub const LABEL_COLUMNS: [&str; 38] = [
     "index",
     "t_s",
     "rgb",
@@ -75,6 +77,7 @@ pub const LABEL_COLUMNS: [&str; 37] = [
     "range_m",
     "depth_valid_fraction",
     "scenario",
+    "variation",
 ];
 
 /// What to generate.
@@ -92,6 +95,24 @@ pub struct DatasetSpec {
     pub seed: u64,
     /// Fraction of single frames with the Earth behind the target; `None`: the envelope's.
     pub earth_fraction: Option<f64>,
+    /// Variation profiles and their shares: each single frame and each sequence draws one
+    /// (by its index, from the master seed), then its parameters from its own seed.
+    #[serde(serialize_with = "mix_json")]
+    pub variation: Mix,
+}
+
+fn mix_json<S: serde::Serializer>(m: &Mix, s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeSeq;
+    let mut seq = s.serialize_seq(Some(m.parts.len()))?;
+    for (p, f) in &m.parts {
+        seq.serialize_element(&serde_json::json!({
+            "profile": p.name,
+            "source": p.source,
+            "sha256": p.sha256,
+            "fraction": f,
+        }))?;
+    }
+    seq.end()
 }
 
 /// The target, camera and envelope of a dataset (the built-in ones where `None`).
@@ -114,6 +135,7 @@ impl Default for DatasetSpec {
             rate_hz: DEFAULT_RATE_HZ,
             seed: 1,
             earth_fraction: None,
+            variation: Mix::nominal(),
         }
     }
 }
@@ -169,6 +191,10 @@ struct Job {
     seed: u64,
     frame_index: u64,
     scenario: &'static str,
+    /// Its variation profile (drawn from with `seed`).
+    variation: Profile,
+    /// The target's relative motion, for a profile's motion blur.
+    motion: FrameMotion,
 }
 
 /// A single frame drawn uniformly over the envelope (DESIGN §9).
@@ -195,6 +221,12 @@ fn single_job(spec: &DatasetSpec, env: &Envelope, earth: f64, root: &Path, i: us
     } else {
         Background::Black
     };
+    let sun = scenario::random_sun(&mut rng, &background, env.sun_min_off_boresight_deg);
+    let seed = rng.next_u64();
+    // a velocity for motion blur: any direction, up to the envelope's speed (a separate stream,
+    // so the frames of a nominal dataset stay as they were)
+    let mut mrng = Rng::new(derive_seed(seed, 0x0B1A));
+    let velocity = Vector3::from(mrng.unit_vector()) * mrng.range(0.0, env.speed_max_m_s);
     Job {
         dir: root.join("singles"),
         stem: format!("{i:06}"),
@@ -202,10 +234,15 @@ fn single_job(spec: &DatasetSpec, env: &Envelope, earth: f64, root: &Path, i: us
         t_s: 0.0,
         pose: Pose::new(r, Vector3::new(x, y, z)),
         background,
-        sun: scenario::random_sun(&mut rng, &background, env.sun_min_off_boresight_deg),
-        seed: rng.next_u64(),
+        sun,
+        seed,
         frame_index: 0,
         scenario: "single",
+        variation: spec.variation.pick(spec.seed, i as u64).clone(),
+        motion: FrameMotion {
+            position: Vector3::new(x, y, z),
+            velocity,
+        },
     }
 }
 
@@ -226,8 +263,12 @@ fn sequence_jobs(spec: &DatasetSpec, env: &Envelope, root: &Path, j: usize) -> V
         s.lighting = lighting_for(sun, &s.background);
     }
     let dir = root.join("sequences").join(format!("{j:04}"));
-    s.trajectory
-        .samples
+    let variation = spec
+        .variation
+        .pick(derive_seed(spec.seed, 0x5E), j as u64)
+        .clone();
+    let samples = &s.trajectory.samples;
+    samples
         .iter()
         .enumerate()
         .map(|(k, smp)| Job {
@@ -241,6 +282,19 @@ fn sequence_jobs(spec: &DatasetSpec, env: &Envelope, root: &Path, j: usize) -> V
             seed,
             frame_index: k as u64,
             scenario: kind.name(),
+            variation: variation.clone(),
+            motion: {
+                let (a, b) = (k.saturating_sub(1), (k + 1).min(samples.len() - 1));
+                let dt = samples[b].t_s - samples[a].t_s;
+                FrameMotion {
+                    position: smp.pose.translation,
+                    velocity: if dt > 0.0 {
+                        (samples[b].pose.translation - samples[a].pose.translation) / dt
+                    } else {
+                        Vector3::zeros()
+                    },
+                }
+            },
         })
         .collect()
 }
@@ -297,6 +351,7 @@ struct SequenceEntry {
     seed: u64,
     frames: usize,
     background: &'static str,
+    variation: String,
 }
 
 /// Result of rendering one job.
@@ -307,15 +362,29 @@ struct Rendered {
 
 fn render_job(
     renderer: &mut Renderer,
-    scene: &mut Scene,
+    base: &Scene,
+    env: &Envelope,
     job: &Job,
     rgb: &mut [u8],
     depth: &mut [f32],
 ) -> Result<Rendered, DatasetError> {
+    let mut scene = base.clone();
     scene.background = job.background;
     scene.lighting = lighting_for(job.sun, &job.background);
     scene.seed = job.seed;
-    renderer.render(scene, &job.pose, job.t_s, job.frame_index, rgb, depth);
+    let sample = job.variation.sample(job.seed);
+    apply_to_scene(&mut scene, &sample, env.sun_min_off_boresight_deg);
+    renderer.render_moving(
+        &scene,
+        &job.pose,
+        Some(&job.motion),
+        job.t_s,
+        job.frame_index,
+        rgb,
+        depth,
+    );
+    let sun = scene.lighting.sun_dir;
+    let scene = &scene;
     let cam = scene.camera;
     let rgb_rel = format!("rgb/{}.png", job.stem);
     let depth_rel = format!("depth/{}.npy", job.stem);
@@ -365,11 +434,12 @@ fn render_job(
             .iter()
             .map(f64::to_string),
     );
-    row.extend([job.sun.x, job.sun.y, job.sun.z].iter().map(f64::to_string));
+    row.extend([sun.x, sun.y, sun.z].iter().map(f64::to_string));
     row.push(t.norm().to_string());
     let valid_fraction = valid as f64 / depth.len() as f64;
     row.push(valid_fraction.to_string());
     row.push(job.scenario.to_string());
+    row.push(job.variation.name.clone());
     debug_assert_eq!(row.len(), LABEL_COLUMNS.len());
     Ok(Rendered {
         row,
@@ -464,6 +534,7 @@ pub fn write_dataset(
             seed: jobs[0].seed,
             frames: jobs.len(),
             background: jobs[0].background.name(),
+            variation: jobs[0].variation.name.clone(),
         });
         groups.push((jobs[0].dir.clone(), jobs));
     }
@@ -485,6 +556,7 @@ pub fn write_dataset(
             ..DepthModel::default()
         },
         seed: 0,
+        variation: crate::variation::Sample::default(),
     };
     let all: Vec<(usize, &Job)> = groups
         .iter()
@@ -503,14 +575,13 @@ pub fn write_dataset(
         let receivers: Vec<_> = (0..threads)
             .map(|w| {
                 let (tx, rx) = sync_channel::<Result<Rendered, DatasetError>>(4);
-                let (all, base) = (&all, &base);
+                let (all, base, env) = (&all, &base, &env);
                 scope.spawn(move || {
                     let mut renderer = Renderer::new(base.camera);
-                    let mut scene = base.clone();
                     let mut rgb = vec![0u8; base.camera.rgb.pixels() * 3];
                     let mut depth = vec![0f32; base.camera.depth.pixels()];
                     for (_, job) in all.iter().skip(w).step_by(threads) {
-                        let r = render_job(&mut renderer, &mut scene, job, &mut rgb, &mut depth);
+                        let r = render_job(&mut renderer, base, env, job, &mut rgb, &mut depth);
                         let failed = r.is_err();
                         if tx.send(r).is_err() || failed {
                             return;

@@ -25,6 +25,8 @@ use crate::mesh::Mesh;
 use crate::pose::Pose;
 use crate::rng::{derive_seed, fast_normal, mix64, unit_f32};
 use crate::texture::pattern_gain;
+use crate::variation::Sample;
+use crate::variation::effects::{self, DepthEffects, Distortion, FrameMotion};
 
 /// Sun and fill light.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,6 +50,8 @@ pub(crate) struct SensorModel {
     pub read_noise_e: f32,
     /// Gaussian blur σ, pixels (0 for none).
     pub blur_sigma_px: f32,
+    /// Analogue gain: digital numbers per electron against nominal (1).
+    pub gain: f32,
 }
 
 impl Default for SensorModel {
@@ -57,6 +61,7 @@ impl Default for SensorModel {
             full_well_e: 10_000.0,
             read_noise_e: 12.0,
             blur_sigma_px: 0.0,
+            gain: 1.0,
         }
     }
 }
@@ -105,6 +110,8 @@ pub struct Scene {
     pub(crate) depth: DepthModel,
     /// Seed of the sensor noise.
     pub(crate) seed: u64,
+    /// The variation drawn for this scene ([`crate::variation`]; empty: nominal).
+    pub(crate) variation: Sample,
 }
 
 const NO_TRI: u32 = u32::MAX;
@@ -266,6 +273,25 @@ impl Renderer {
         rgb: &mut [u8],
         depth: &mut [f32],
     ) {
+        self.render_moving(scene, pose, None, t_s, frame_index, rgb, depth);
+    }
+
+    /// [`Self::render`] with the target's relative motion over the frame, for the motion blur of
+    /// a variation profile (`None`: no blur).
+    ///
+    /// # Panics
+    /// As [`Self::render`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn render_moving(
+        &mut self,
+        scene: &Scene,
+        pose: &Pose,
+        motion: Option<&FrameMotion>,
+        t_s: f64,
+        frame_index: u64,
+        rgb: &mut [u8],
+        depth: &mut [f32],
+    ) {
         assert_eq!(
             scene.camera, self.camera,
             "scene camera differs from the renderer's"
@@ -273,15 +299,69 @@ impl Renderer {
         assert_eq!(rgb.len(), self.camera.rgb.pixels() * 3, "rgb buffer size");
         assert_eq!(depth.len(), self.camera.depth.pixels(), "depth buffer size");
         let frame_seed = derive_seed(scene.seed, frame_index);
+        let v = &scene.variation;
+        // the camera the scene is really seen through (the declared one unless miscalibrated)
+        let (k_rgb, k_depth) = if v.is_nominal() {
+            (self.camera.rgb, self.camera.depth)
+        } else {
+            (
+                effects::true_intrinsics(v, &self.camera.rgb, &self.camera.rgb),
+                effects::true_intrinsics(v, &self.camera.depth, &self.camera.rgb),
+            )
+        };
         self.transform(&scene.mesh, pose);
-        self.rgb_vis.rasterise(&self.tris, &self.camera.rgb);
-        self.shade(scene, t_s);
+        self.rgb_vis.rasterise(&self.tris, &k_rgb);
+        self.shade(scene, t_s, &k_rgb);
+        if !v.is_nominal() {
+            self.optics(scene, motion, &k_rgb);
+        }
         if scene.sensor.blur_sigma_px > 0.0 {
             self.blur(scene.sensor.blur_sigma_px);
         }
         self.expose(&scene.sensor, frame_seed, rgb);
-        self.depth_vis.rasterise(&self.tris, &self.camera.depth);
-        self.range(&scene.depth, frame_seed, depth);
+        if let Some(o) = effects::depth_offset(v) {
+            // the depth camera sits at o in the RGB camera's frame, axes parallel
+            self.transform(&scene.mesh, &Pose::new(pose.rotation, pose.translation - o));
+        }
+        self.depth_vis.rasterise(&self.tris, &k_depth);
+        match DepthEffects::of(v) {
+            None => self.range(&scene.depth, frame_seed, depth),
+            Some(fx) => self.range_varied(&scene.depth, &fx, frame_seed, depth),
+        }
+        if let Some(d) = Distortion::of(v) {
+            let map = d.source_map(&self.camera.depth);
+            let ideal = depth.to_vec();
+            effects::distort_depth(&ideal, depth, &self.camera.depth, &map);
+        }
+    }
+
+    /// The variation's optics on the linear image, in the order light meets them: motion blur,
+    /// distortion, defocus, bloom, stray light, vignetting.
+    fn optics(&mut self, scene: &Scene, motion: Option<&FrameMotion>, k: &Intrinsics) {
+        let v = &scene.variation;
+        if let (Some(ms), Some(m)) = (v.get("optics.exposure_ms"), motion)
+            && effects::motion_blur(&self.linear, &mut self.scratch, k, m, ms * 1e-3)
+        {
+            std::mem::swap(&mut self.linear, &mut self.scratch);
+        }
+        if let Some(d) = Distortion::of(v) {
+            let map = d.source_map(k);
+            effects::distort_rgb(&self.linear, &mut self.scratch, k, &map);
+            std::mem::swap(&mut self.linear, &mut self.scratch);
+        }
+        if let Some(sigma) = v.get("optics.defocus_px").filter(|&s| s > 0.0) {
+            effects::gaussian(&mut self.linear, &mut self.scratch, k, sigma as f32);
+        }
+        if let Some(b) = v.get("light.bloom").filter(|&b| b > 0.0) {
+            let sigma = v.get("light.bloom_radius_px").unwrap_or(3.0) as f32;
+            effects::bloom(&mut self.linear, &mut self.scratch, k, b as f32, sigma);
+        }
+        if let Some(f) = v.get("light.flare") {
+            effects::flare(&mut self.linear, k, &scene.lighting.sun_dir, f as f32);
+        }
+        if let Some(a) = v.get("sensor.vignetting").filter(|&a| a > 0.0) {
+            effects::vignette(&mut self.linear, k, a as f32);
+        }
     }
 
     fn transform(&mut self, mesh: &Mesh, pose: &Pose) {
@@ -305,8 +385,8 @@ impl Renderer {
         }
     }
 
-    fn shade(&mut self, scene: &Scene, t_s: f64) {
-        let k = self.camera.rgb;
+    fn shade(&mut self, scene: &Scene, t_s: f64, k: &Intrinsics) {
+        let k = *k;
         let (w, h) = (k.width as usize, k.height as usize);
         let light = &scene.lighting;
         let sun = light.sun_dir.normalize();
@@ -417,7 +497,7 @@ impl Renderer {
                     );
                     e += (e + read2).sqrt() * fast_normal(bits);
                 }
-                let dn = ((e / full).clamp(0.0, 1.0) * 4095.0 + 0.5) as usize;
+                let dn = ((e / full * sensor.gain).clamp(0.0, 1.0) * 4095.0 + 0.5) as usize;
                 rgb[idx * 3 + c] = self.gamma[dn.min(4095)];
             }
         }
@@ -471,6 +551,79 @@ impl Renderer {
             }
         }
     }
+
+    /// [`Self::range`] with a variation's plenoptic errors: mixed pixels at depth edges (on
+    /// both sides, against empty space too), false depths instead of holes, then the nominal
+    /// noise, the range bias, the scale error and the virtual-depth quantisation.
+    fn range_varied(
+        &self,
+        model: &DepthModel,
+        fx: &DepthEffects,
+        frame_seed: u64,
+        depth: &mut [f32],
+    ) {
+        let kd = self.camera.depth;
+        let k = self.camera.rgb;
+        let (wd, hd) = (kd.width as usize, kd.height as usize);
+        let (w, h) = (k.width as i64, k.height as i64);
+        let sx = (k.width.max(2) - 1) as f64 / (kd.width.max(2) - 1) as f64;
+        let sy = (k.height.max(2) - 1) as f64 / (kd.height.max(2) - 1) as f64;
+        let hole_seed = derive_seed(frame_seed, 2);
+        let noise_seed = derive_seed(frame_seed, 3);
+        let flying_seed = derive_seed(frame_seed, 4);
+        let spurious_seed = derive_seed(frame_seed, 5);
+        let z = &self.depth_vis.z;
+        for j in 0..hd {
+            for i in 0..wd {
+                let idx = j * wd + i;
+                let salt = (idx as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
+                let flying = fx.flying_value(z, wd, hd, idx, flying_seed);
+                if self.depth_vis.tri[idx] == NO_TRI {
+                    depth[idx] = match flying {
+                        Some(f) => fx.finish(f, f).max(1e-3),
+                        None => nav_msgs::NAV_DEPTH_INVALID,
+                    };
+                    continue;
+                }
+                let z_true = z[idx] as f32;
+                let (u, v) = (
+                    (i as f64 * sx).round() as i64,
+                    (j as f64 * sy).round() as i64,
+                );
+                let (mut lo, mut hi) = (f32::MAX, f32::MIN);
+                for dv in -1..=1 {
+                    for du in -1..=1 {
+                        let l = self.luminance
+                            [((v + dv).clamp(0, h - 1) * w + (u + du).clamp(0, w - 1)) as usize];
+                        lo = lo.min(l);
+                        hi = hi.max(l);
+                    }
+                }
+                let contrast = (hi - lo) / (hi + lo + 0.02);
+                let keep = ((contrast - model.contrast_low)
+                    / (model.contrast_high - model.contrast_low))
+                    .clamp(0.0, 1.0);
+                let keep = keep * keep * (3.0 - 2.0 * keep);
+                let mut d = flying.unwrap_or(z_true);
+                if model.holes && unit_f32(mix64(hole_seed ^ salt)) >= keep {
+                    match fx.spurious_value(z_true, mix64(spurious_seed ^ salt)) {
+                        Some(f) => d = f,
+                        None => {
+                            depth[idx] = nav_msgs::NAV_DEPTH_INVALID;
+                            continue;
+                        }
+                    }
+                }
+                if model.noise {
+                    d += model.sigma_per_m2
+                        * z_true
+                        * z_true
+                        * fast_normal(mix64(noise_seed ^ salt));
+                }
+                depth[idx] = fx.finish(d, z_true).max(1e-3);
+            }
+        }
+    }
 }
 
 fn bilinear(grid: &[[f32; 3]], gw: usize, u: usize, v: usize) -> [f32; 3] {
@@ -517,6 +670,7 @@ mod tests {
             sensor: SensorModel::default(),
             depth: DepthModel::default(),
             seed: 42,
+            variation: Sample::default(),
         }
     }
 

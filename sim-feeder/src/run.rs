@@ -22,6 +22,7 @@ use crate::render::{DepthModel, Renderer, Scene, SensorModel};
 use crate::scenario::{self, DEFAULT_RATE_HZ, ScenarioKind, lighting_for};
 use crate::target;
 use crate::trajectory::{Trajectory, TrajectoryError};
+use crate::variation::effects::FrameMotion;
 
 /// Default sun for a trajectory file without `--sun`: from behind the camera, upper left.
 pub(crate) const DEFAULT_SUN: [f64; 3] = [-0.4, -0.5, -0.77];
@@ -379,7 +380,7 @@ impl RenderRun {
         if let Some((path, _)) = &opts.mesh {
             info.extra.insert("mesh_sha256".into(), sha(path)?);
         }
-        let scene = Scene {
+        let mut scene = Scene {
             mesh: Arc::new(mesh),
             camera,
             lighting: lighting_for(poses.sun, &poses.background),
@@ -387,7 +388,26 @@ impl RenderRun {
             sensor,
             depth,
             seed: poses.seed,
+            variation: Default::default(),
         };
+        // the variation: drawn from the run's seed, recorded with every value drawn
+        let profile = opts
+            .variation
+            .clone()
+            .unwrap_or_else(crate::variation::Profile::nominal);
+        let sample = profile.sample(poses.seed);
+        let sun_off = opts
+            .envelope
+            .as_ref()
+            .map_or(Envelope::default().sun_min_off_boresight_deg, |(e, _)| {
+                e.sun_min_off_boresight_deg
+            });
+        crate::variation::effects::apply_to_scene(&mut scene, &sample, sun_off);
+        info.extra.extend(profile.metadata(&sample));
+        if !sample.is_nominal() {
+            let s = scene.lighting.sun_dir;
+            info.sun_dir = [s.x, s.y, s.z];
+        }
         Ok(Self {
             scene,
             trajectory: poses.trajectory,
@@ -400,15 +420,34 @@ impl RenderRun {
         let mut rgb = vec![0u8; self.scene.camera.rgb.pixels() * 3];
         let mut depth = vec![0f32; self.scene.camera.depth.pixels()];
         let s = &self.trajectory.samples[index];
-        renderer.render(
+        renderer.render_moving(
             &self.scene,
             &s.pose,
+            self.motion(index).as_ref(),
             s.t_s,
             index as u64,
             &mut rgb,
             &mut depth,
         );
         (rgb, depth)
+    }
+
+    /// The target's motion at frame `index` from its neighbours (central difference; one-sided
+    /// at the ends), when the variation blurs with it.
+    fn motion(&self, index: usize) -> Option<FrameMotion> {
+        self.scene.variation.get("optics.exposure_ms")?;
+        let s = &self.trajectory.samples;
+        let (a, b) = (index.saturating_sub(1), (index + 1).min(s.len() - 1));
+        let dt = s[b].t_s - s[a].t_s;
+        let velocity = if dt > 0.0 {
+            (s[b].pose.translation - s[a].pose.translation) / dt
+        } else {
+            Vector3::zeros()
+        };
+        Some(FrameMotion {
+            position: s[index].pose.translation,
+            velocity,
+        })
     }
 
     /// Renders every frame into a recording at `path`, on `threads` threads.
@@ -524,9 +563,10 @@ impl FrameSource for RenderSource<'_> {
         let i = self.next;
         let s = self.run.trajectory.samples.get(i)?;
         self.next += 1;
-        self.renderer.render(
+        self.renderer.render_moving(
             &self.run.scene,
             &s.pose,
+            self.run.motion(i).as_ref(),
             s.t_s,
             i as u64,
             rgb.init_mut(),

@@ -574,3 +574,81 @@ fn render_draws_a_scenario_in_your_envelope_with_your_camera_and_records_both() 
     ]);
     refused(&o, &["--hfov-deg", "--camera"]);
 }
+
+#[test]
+fn variation_profiles_are_listed_and_bad_ones_refused_by_file_key_and_value() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = sim_feeder(&["variations"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let list = String::from_utf8_lossy(&o.stdout);
+    for name in [
+        "nominal",
+        "harsh-light",
+        "plenoptic",
+        "optics",
+        "model-error",
+        "miscalibrated",
+    ] {
+        assert!(list.contains(name), "{name} not in {list}");
+    }
+    let o = sim_feeder(&["variations", "optics", "--seed", "4"]);
+    let shown = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && shown.contains("optics.k1") && shown.contains("drawn with seed 4"),
+        "{shown}"
+    );
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[optics]\ndefocus_px = [1.0, 99.0]\n").unwrap();
+    let out = dir.path().join("x.mcap");
+    let args = |v: &str| {
+        vec![
+            "render".to_owned(),
+            "--scenario".into(),
+            "approach".into(),
+            "--seed".into(),
+            "1".into(),
+            "--frames".into(),
+            "2".into(),
+            "--variation".into(),
+            v.to_owned(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let run = |v: &str| {
+        let a = args(v);
+        sim_feeder(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    refused(
+        &run(bad.to_str().unwrap()),
+        &["bad.toml", "optics.defocus_px", "[1.0, 99.0]"],
+    );
+    refused(&run("sunny"), &["sunny", "not a built-in profile"]);
+    assert!(!out.exists(), "nothing written for a refused profile");
+    let o = run("plenoptic");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("variation plenoptic"));
+    let o = sim_feeder(&["info", out.to_str().unwrap()]);
+    let info = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        info.contains("variation") && info.contains("plenoptic"),
+        "{info}"
+    );
+    // a dataset mix whose fractions do not add up is refused before anything is written
+    let ds = dir.path().join("ds");
+    refused(
+        &sim_feeder(&[
+            "dataset",
+            "--out",
+            ds.to_str().unwrap(),
+            "--singles",
+            "2",
+            "--sequences",
+            "0",
+            "--variation",
+            "nominal:0.5,optics:0.2",
+        ]),
+        &["--variation", "add up to 0.7"],
+    );
+    assert!(!ds.exists());
+}

@@ -301,3 +301,48 @@ fn a_bad_envelope_camera_or_mesh_is_refused_by_name_and_nothing_is_written() {
         assert!(!out.exists(), "{e}: something was written");
     }
 }
+
+#[test]
+fn a_variation_mix_labels_every_frame_with_its_profile_and_keeps_nominal_frames_as_they_were() {
+    let dir = tempfile::tempdir().unwrap();
+    let nominal = DatasetSpec {
+        singles: 8,
+        sequences: 2,
+        sequence_length: 3,
+        seed: 12,
+        ..DatasetSpec::default()
+    };
+    let mixed = DatasetSpec {
+        variation: sim_feeder::variation::Mix::parse("nominal:0.5,plenoptic:0.5").unwrap(),
+        ..nominal.clone()
+    };
+    let (a, b) = (dir.path().join("n"), dir.path().join("m"));
+    write_dataset(&a, &nominal, &DatasetScene::default(), 2, false, true).unwrap();
+    write_dataset(&b, &mixed, &DatasetScene::default(), 2, false, true).unwrap();
+    let col = LABEL_COLUMNS
+        .iter()
+        .position(|c| *c == "variation")
+        .unwrap();
+    let mut r = csv::Reader::from_path(b.join("singles/labels.csv")).unwrap();
+    let mut seen = std::collections::BTreeMap::new();
+    for row in r.records() {
+        let row = row.unwrap();
+        let stem = &row[LABEL_COLUMNS.iter().position(|c| *c == "depth").unwrap()];
+        let same = std::fs::read(a.join("singles").join(stem)).unwrap()
+            == std::fs::read(b.join("singles").join(stem)).unwrap();
+        // a nominal frame of the mix is the frame of the nominal dataset; a plenoptic one is not
+        assert_eq!(same, &row[col] == "nominal", "{stem}: {}", &row[col]);
+        *seen.entry(row[col].to_owned()).or_insert(0) += 1;
+    }
+    assert_eq!(seen.len(), 2, "{seen:?}");
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(b.join("manifest.json")).unwrap()).unwrap();
+    let mix = manifest["spec"]["variation"].as_array().unwrap();
+    assert_eq!(mix.len(), 2);
+    assert_eq!(mix[1]["profile"], "plenoptic");
+    assert_eq!(mix[1]["fraction"], 0.5);
+    assert!(mix[1]["sha256"].as_str().unwrap().len() == 64);
+    for s in manifest["sequences"].as_array().unwrap() {
+        assert!(["nominal", "plenoptic"].contains(&s["variation"].as_str().unwrap()));
+    }
+}

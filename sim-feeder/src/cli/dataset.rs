@@ -32,6 +32,10 @@ pub(super) struct DatasetArgs {
     /// 0.5 for the built-in one).
     #[arg(long)]
     earth_fraction: Option<f64>,
+    /// Variation profiles and their shares, `NAME|FILE[:FRACTION],…` (fractions add up to 1),
+    /// e.g. `nominal:0.4,harsh-light:0.2,plenoptic:0.2,optics:0.2`; one profile alone is all.
+    #[arg(long, value_name = "MIX", default_value = "nominal")]
+    variation: String,
     #[command(flatten)]
     mesh: MeshArgs,
     #[command(flatten)]
@@ -68,6 +72,7 @@ pub(super) fn run_dataset(a: DatasetArgs, quiet: bool) -> anyhow::Result<ExitCod
         rate_hz: DEFAULT_RATE_HZ,
         seed: a.seed,
         earth_fraction: a.earth_fraction,
+        variation: sim_feeder::variation::Mix::parse(&a.variation)?,
     };
     let scene = DatasetScene {
         mesh: a.mesh.mesh(),

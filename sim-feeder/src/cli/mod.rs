@@ -26,6 +26,7 @@ mod render;
 mod replay;
 mod score;
 mod target_model;
+mod variations;
 mod view;
 
 use std::process::ExitCode;
@@ -66,6 +67,8 @@ enum Command {
     TargetModel(target_model::TargetModelArgs),
     /// Serve a running node's frames, poses and health live to Foxglove (WebSocket).
     View(view::ViewArgs),
+    /// List the variation profiles, show one (and what a seed draws from it), or every key.
+    Variations(variations::VariationsArgs),
 }
 
 impl Cli {
@@ -83,6 +86,7 @@ impl Cli {
             Command::Score(a) => score::run(a),
             Command::TargetModel(a) => target_model::run(a),
             Command::View(a) => view::run(a, quiet),
+            Command::Variations(a) => variations::run(a),
         }
     }
 }

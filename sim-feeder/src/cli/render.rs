@@ -51,6 +51,10 @@ pub(super) struct RenderArgs {
     /// Gaussian blur of the RGB image, σ in pixels.
     #[arg(long, default_value_t = 0.0)]
     blur_px: f32,
+    /// Variation profile: a built-in name (nominal, harsh-light, plenoptic, optics,
+    /// model-error, miscalibrated) or a profile file; its ranges are drawn from the seed.
+    #[arg(long, value_name = "NAME|FILE")]
+    variation: Option<String>,
     #[command(flatten)]
     camera: CameraArgs,
     /// Render threads (frames are identical for any count).
@@ -83,6 +87,11 @@ pub(super) fn run(a: RenderArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         mesh: a.mesh.mesh(),
         no_noise: a.no_noise,
         blur_px: a.blur_px,
+        variation: a
+            .variation
+            .as_deref()
+            .map(sim_feeder::variation::Profile::load)
+            .transpose()?,
         ..SceneOptions::default()
     }
     .with_files(
@@ -99,10 +108,14 @@ pub(super) fn run(a: RenderArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         r => r?,
     };
     outln!(
-        "rendered {} frames ({}, seed {}, {} background) to {} in {:.2} s: {:.0} frames/s on {} thread(s)",
+        "rendered {} frames ({}, seed {}, variation {}, {} background) to {} in {:.2} s: {:.0} frames/s on {} thread(s)",
         s.frames,
         run.info.scenario,
         run.info.seed,
+        run.info
+            .extra
+            .get("variation")
+            .map_or("nominal", String::as_str),
         run.info.background,
         s.path.display(),
         s.elapsed_s,

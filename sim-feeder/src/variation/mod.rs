@@ -333,15 +333,22 @@ pub struct Profile {
     ranges: Vec<(usize, [f64; 2])>,
 }
 
-/// The parameters drawn for one run or frame: `SECTION.KEY` → value, for the profile's keys.
+/// Keys drawn once per axis (`KEY.x`, `KEY.y`, and `KEY.z` for three), each its own draw within
+/// the key's range.
+pub const PER_AXIS: [(&str, usize); 2] = [
+    ("calibration.principal_point_px", 2),
+    ("calibration.depth_offset_m", 3),
+];
+
+/// The parameters drawn for one run or frame: `SECTION.KEY` (or `SECTION.KEY.x` for a key of
+/// [`PER_AXIS`]) → value, for the profile's keys.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Sample {
     /// Profile name.
     pub profile: String,
-    /// Values, in [`KEYS`] order of their names.
-    pub values: BTreeMap<&'static str, f64>,
-    /// Extra draws that some effects take (per-axis offsets, which part, which side), from
-    /// the same seed.
+    /// Values by name.
+    pub values: BTreeMap<String, f64>,
+    /// Seed of the draws that some effects take besides the keys (which part, which azimuth).
     pub seed: u64,
 }
 
@@ -350,6 +357,12 @@ impl Sample {
     pub fn get(&self, key: &str) -> Option<f64> {
         debug_assert!(KEYS.iter().any(|k| k.name == key), "unknown key {key}");
         self.values.get(key).copied()
+    }
+
+    /// The per-axis values of a [`PER_AXIS`] key (z is 0 for a two-axis key).
+    pub fn axes(&self, key: &str) -> Option<[f64; 3]> {
+        let at = |a: &str| self.values.get(&format!("{key}.{a}")).copied();
+        Some([at("x")?, at("y")?, at("z").unwrap_or(0.0)])
     }
 
     /// Whether nothing departs from the nominal renderer.
@@ -383,9 +396,10 @@ impl Profile {
             path: path.to_owned(),
             message,
         })?;
-        let stem = path
-            .file_stem()
-            .map_or_else(|| "profile".to_owned(), |s| s.to_string_lossy().into_owned());
+        let stem = path.file_stem().map_or_else(
+            || "profile".to_owned(),
+            |s| s.to_string_lossy().into_owned(),
+        );
         Self::parse(&text, &stem, &path.display().to_string())
     }
 
@@ -461,8 +475,12 @@ impl Profile {
                 }
             }
         }
-        let near = found.iter().find(|(i, _)| KEYS[**i].name == "depth.planes_near_m");
-        let far = found.iter().find(|(i, _)| KEYS[**i].name == "depth.planes_far_m");
+        let near = found
+            .iter()
+            .find(|(i, _)| KEYS[**i].name == "depth.planes_near_m");
+        let far = found
+            .iter()
+            .find(|(i, _)| KEYS[**i].name == "depth.planes_far_m");
         if let (Some((_, n)), Some((_, f))) = (near, far) {
             if n[1] >= f[0] {
                 return Err(bad(
@@ -493,15 +511,22 @@ impl Profile {
     /// a profile does not change the others' draws).
     pub fn sample(&self, seed: u64) -> Sample {
         let seed = derive_seed(seed, 0x7A41_A710);
-        let values = self
-            .ranges
-            .iter()
-            .map(|(i, [lo, hi])| {
-                let mut rng = Rng::new(derive_seed(seed, *i as u64));
-                let v = if lo == hi { *lo } else { rng.range(*lo, *hi) };
-                (KEYS[*i].name, v)
-            })
-            .collect();
+        let mut values = BTreeMap::new();
+        for (i, [lo, hi]) in &self.ranges {
+            let mut rng = Rng::new(derive_seed(seed, *i as u64));
+            let mut draw = || if lo == hi { *lo } else { rng.range(*lo, *hi) };
+            let name = KEYS[*i].name;
+            match PER_AXIS.iter().find(|(k, _)| *k == name) {
+                Some((_, n)) => {
+                    for axis in ["x", "y", "z"].iter().take(*n) {
+                        values.insert(format!("{name}.{axis}"), draw());
+                    }
+                }
+                None => {
+                    values.insert(name.to_owned(), draw());
+                }
+            }
+        }
         Sample {
             profile: self.name.clone(),
             values,
@@ -580,7 +605,9 @@ impl Mix {
                 None => return Err(bad(format!("`{item}` needs a fraction (NAME:FRACTION)"))),
             };
             if !(f64::is_finite(frac) && frac > 0.0 && frac <= 1.0) {
-                return Err(bad(format!("fraction {frac} of `{name}` must be in (0, 1]")));
+                return Err(bad(format!(
+                    "fraction {frac} of `{name}` must be in (0, 1]"
+                )));
             }
             parts.push((Profile::load(name)?, frac));
         }
