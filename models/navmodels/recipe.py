@@ -29,6 +29,9 @@ Stages (each skipped when its output exists, so a re-run continues where one sto
 The dataset config (TOML; paths relative to it; models/README.md):
   name = "cubesat6u"; mesh = "x.obj" (optional: sim-feeder's built-in mock-up); mesh_scale = 1.0;
   camera = "camera.toml" (optional); envelope = "envelope.toml" (optional);
+  variation = "nominal:0.4,harsh-light:0.15,..." (optional: the training and LSTM datasets drawn
+  through sim-feeder's variation profiles with these shares; the held-out and untouched sets stay
+  nominal, so the accuracy figures are those of the renderer's own world);
   [seeds] train = 1, eval = 1001, untouched = 2001, lstm = 3
 """
 
@@ -129,7 +132,7 @@ def load_config(path):
     with open(path, "rb") as f:
         cfg = tomllib.load(f)
     base = os.path.dirname(os.path.abspath(path))
-    known = {"name", "mesh", "mesh_scale", "camera", "envelope", "seeds"}
+    known = {"name", "mesh", "mesh_scale", "camera", "envelope", "seeds", "variation"}
     unknown = set(cfg) - known
     if unknown:
         raise SystemExit(f"{path}: unknown keys {sorted(unknown)} (known: {sorted(known)})")
@@ -140,7 +143,11 @@ def load_config(path):
     if len({seeds[k] for k in ("train", "eval", "untouched", "lstm")}) != 4:
         raise SystemExit(f"{path}: [seeds] must be four different seeds, {seeds}")
     out = {"path": os.path.abspath(path), "name": cfg.get("name"), "seeds": seeds,
-           "mesh_scale": float(cfg.get("mesh_scale", 1.0))}
+           "mesh_scale": float(cfg.get("mesh_scale", 1.0)), "variation": cfg.get("variation")}
+    if out["variation"] is not None:
+        if not isinstance(out["variation"], str):
+            raise SystemExit(f"{path}: variation = {out['variation']!r} must be a string (NAME:FRACTION,...)")
+        mix_of(out["variation"], path)
     if "mesh_scale" in cfg and "mesh" not in cfg:
         raise SystemExit(f"{path}: mesh_scale without mesh")
     for key in ("mesh", "camera", "envelope"):
@@ -155,6 +162,31 @@ def load_config(path):
 
 
 # -- datasets ------------------------------------------------------------------------------
+
+# the datasets drawn through the config's variation mix (the others stay nominal)
+VARIED_ROLES = ("train", "lstm")
+
+
+def mix_of(spec, where):
+    """[(profile, fraction)] of a `sim-feeder dataset --variation` mix (sim-feeder checks the
+    profiles themselves)."""
+    items = [x.strip() for x in spec.split(",")]
+    out = []
+    for x in items:
+        name, sep, frac = x.rpartition(":")
+        if not sep:
+            if len(items) != 1:
+                raise SystemExit(f"{where}: variation {spec!r}: {x!r} needs a fraction (NAME:FRACTION)")
+            name, frac = x, "1"
+        try:
+            out.append((name, float(frac)))
+        except ValueError:
+            raise SystemExit(f"{where}: variation {spec!r}: fraction {frac!r} is not a number") from None
+    return out
+
+
+def wanted_mix(cfg, role):
+    return mix_of(cfg["variation"], cfg["path"]) if cfg["variation"] and role in VARIED_ROLES else [("nominal", 1.0)]
 
 
 def feeder_flags(feeder):
@@ -188,7 +220,7 @@ def target_of(manifest):
     return {"name": t.get("name"), "mesh_sha256": sha, "scale": float(t.get("scale", 1.0))}
 
 
-def check_dataset(d, cfg, singles, sequences, seed):
+def check_dataset(d, cfg, singles, sequences, seed, role):
     """None if `d` holds the dataset asked for, else why not."""
     with open(os.path.join(d, "manifest.json")) as f:
         m = json.load(f)
@@ -197,6 +229,10 @@ def check_dataset(d, cfg, singles, sequences, seed):
     diff = {k: (spec.get(k), v) for k, v in want.items() if spec.get(k) != v}
     if diff:
         return f"spec differs (found, wanted): {diff}"
+    # a dataset from before the profiles is nominal
+    found = [(v["profile"], v["fraction"]) for v in spec.get("variation", [{"profile": "nominal", "fraction": 1.0}])]
+    if found != wanted_mix(cfg, role):
+        return f"variation {found}, wanted {wanted_mix(cfg, role)}"
     t = target_of(m)
     mesh_sha = sha256_file(cfg["mesh"]) if cfg["mesh"] else None
     if cfg["mesh"] and t["mesh_sha256"] is not None and t["mesh_sha256"] != mesh_sha:
@@ -220,9 +256,9 @@ def check_dataset(d, cfg, singles, sequences, seed):
     return None
 
 
-def dataset(feeder, cfg, d, singles, sequences, seed, help_text, times):
+def dataset(feeder, cfg, d, singles, sequences, seed, help_text, times, role):
     if os.path.exists(os.path.join(d, "manifest.json")):
-        why = check_dataset(d, cfg, singles, sequences, seed)
+        why = check_dataset(d, cfg, singles, sequences, seed, role)
         if why:
             raise SystemExit(f"[recipe] {d} exists but is not the dataset asked for: {why}; remove it")
         say(f"dataset {shown(d)}: done")
@@ -232,10 +268,14 @@ def dataset(feeder, cfg, d, singles, sequences, seed, help_text, times):
         if flag in extra and flag not in help_text:
             raise SystemExit(f"[recipe] {feeder} dataset has no {flag} (rebuild sim-feeder: cargo build --release -p sim-feeder)")
     os.makedirs(os.path.dirname(d), exist_ok=True)
+    if cfg["variation"] and role in VARIED_ROLES:
+        if "--variation" not in help_text:
+            raise SystemExit(f"[recipe] {feeder} dataset has no --variation (rebuild sim-feeder: cargo build --release -p sim-feeder)")
+        extra += ["--variation", cfg["variation"]]
     cmd = [feeder, "--quiet", "dataset", "--out", shown(d), "--singles", singles, "--sequences", sequences,
            "--sequence-length", SEQUENCE_LENGTH, "--seed", seed, *extra]
     times[f"dataset {os.path.basename(d)}"] = run(cmd)
-    why = check_dataset(d, cfg, singles, sequences, seed)
+    why = check_dataset(d, cfg, singles, sequences, seed, role)
     if why:
         raise SystemExit(f"[recipe] {d}: {why}")
 
@@ -508,8 +548,9 @@ def main():
     dirs = {}
     for role in ("train", "eval", "lstm", "untouched"):
         singles, sequences = prof[role]
-        dirs[role] = os.path.join(data_root, f"{role}-seed{seeds[role]}-{singles}s{sequences}x{SEQUENCE_LENGTH}")
-        dataset(feeder, cfg, dirs[role], singles, sequences, seeds[role], help_text, times)
+        varied = "-varied" if cfg["variation"] and role in VARIED_ROLES else ""
+        dirs[role] = os.path.join(data_root, f"{role}-seed{seeds[role]}-{singles}s{sequences}x{SEQUENCE_LENGTH}{varied}")
+        dataset(feeder, cfg, dirs[role], singles, sequences, seeds[role], help_text, times, role)
     with open(os.path.join(dirs["train"], "manifest.json")) as f:
         train_manifest = json.load(f)
     camera = camera_of(train_manifest)
