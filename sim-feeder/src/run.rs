@@ -285,8 +285,22 @@ fn recording_info(
         target: target.to_owned(),
         extra: Default::default(),
     };
+    info.extra.insert("mesh_scale".into(), mesh_scale.to_string());
+    put_sensor_metadata(&mut info, sensor, depth);
+    if let Background::Earth(e) = &poses.background {
+        info.extra.insert(
+            "earth_nadir".into(),
+            format!("{},{},{}", e.nadir.x, e.nadir.y, e.nadir.z),
+        );
+        info.extra
+            .insert("earth_altitude_km".into(), e.altitude_km.to_string());
+    }
+    info
+}
+
+/// The sensor and depth model's keys of the metadata (as rendered: after a variation's changes).
+fn put_sensor_metadata(info: &mut RecordingInfo, sensor: &SensorModel, depth: &DepthModel) {
     for (k, v) in [
-        ("mesh_scale", mesh_scale.to_string()),
         ("sensor_noise", sensor.noise.to_string()),
         ("sensor_full_well_e", sensor.full_well_e.to_string()),
         ("sensor_read_noise_e", sensor.read_noise_e.to_string()),
@@ -297,15 +311,6 @@ fn recording_info(
     ] {
         info.extra.insert(k.into(), v);
     }
-    if let Background::Earth(e) = &poses.background {
-        info.extra.insert(
-            "earth_nadir".into(),
-            format!("{},{},{}", e.nadir.x, e.nadir.y, e.nadir.z),
-        );
-        info.extra
-            .insert("earth_altitude_km".into(), e.altitude_km.to_string());
-    }
-    info
 }
 
 impl RenderRun {
@@ -407,6 +412,7 @@ impl RenderRun {
         if !sample.is_nominal() {
             let s = scene.lighting.sun_dir;
             info.sun_dir = [s.x, s.y, s.z];
+            put_sensor_metadata(&mut info, &scene.sensor, &scene.depth);
         }
         Ok(Self {
             scene,
