@@ -373,7 +373,8 @@ fn render_job(
     scene.lighting = lighting_for(job.sun, &job.background);
     scene.seed = job.seed;
     let sample = job.variation.sample(job.seed);
-    apply_to_scene(&mut scene, &sample, env.sun_min_off_boresight_deg);
+    // what the draws did to the target follows from the frame's seed; the labels name the profile
+    let _ = apply_to_scene(&mut scene, &sample, env.sun_min_off_boresight_deg);
     renderer.render_moving(
         &scene,
         &job.pose,

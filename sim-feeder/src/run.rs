@@ -285,7 +285,8 @@ fn recording_info(
         target: target.to_owned(),
         extra: Default::default(),
     };
-    info.extra.insert("mesh_scale".into(), mesh_scale.to_string());
+    info.extra
+        .insert("mesh_scale".into(), mesh_scale.to_string());
     put_sensor_metadata(&mut info, sensor, depth);
     if let Background::Earth(e) = &poses.background {
         info.extra.insert(
@@ -407,8 +408,9 @@ impl RenderRun {
             .map_or(Envelope::default().sun_min_off_boresight_deg, |(e, _)| {
                 e.sun_min_off_boresight_deg
             });
-        crate::variation::effects::apply_to_scene(&mut scene, &sample, sun_off);
+        let drawn = crate::variation::effects::apply_to_scene(&mut scene, &sample, sun_off);
         info.extra.extend(profile.metadata(&sample));
+        info.extra.extend(drawn);
         if !sample.is_nominal() {
             let s = scene.lighting.sun_dir;
             info.sun_dir = [s.x, s.y, s.z];

@@ -24,10 +24,16 @@ pub(crate) mod stream {
     pub const TARGET: u64 = 2;
 }
 
-/// Applies the scene-level effects: light, sensor, depth noise and the target.
-pub(crate) fn apply_to_scene(scene: &mut Scene, s: &Sample, sun_min_off_boresight_deg: f64) {
+/// Applies the scene-level effects: light, sensor, depth noise and the target. Returns what
+/// the draws did beyond the sample's values (the target's parts), as metadata keys
+/// `variation.drawn.NAME`.
+pub(crate) fn apply_to_scene(
+    scene: &mut Scene,
+    s: &Sample,
+    sun_min_off_boresight_deg: f64,
+) -> Vec<(String, String)> {
     if s.is_nominal() {
-        return;
+        return Vec::new();
     }
     if let Some(phase) = s.get("light.sun_phase_deg") {
         scene.lighting.sun_dir =
@@ -48,10 +54,16 @@ pub(crate) fn apply_to_scene(scene: &mut Scene, s: &Sample, sun_min_off_boresigh
     if let Some(g) = s.get("depth.sigma_gain") {
         scene.depth.sigma_per_m2 *= g as f32;
     }
-    if let Some(mesh) = super::target::varied_mesh(&scene.mesh, s) {
+    let mut drawn = Vec::new();
+    if let Some((mesh, done)) = super::target::varied_mesh(&scene.mesh, s) {
         scene.mesh = std::sync::Arc::new(mesh);
+        drawn = done;
     }
     scene.variation = s.clone();
+    drawn
+        .into_iter()
+        .map(|(k, v)| (format!("variation.drawn.{k}"), v))
+        .collect()
 }
 
 /// A sun at phase angle `phase_deg` (between the sun and the camera, seen from the target on

@@ -15,8 +15,9 @@ use super::Sample;
 use super::effects::stream;
 use crate::mesh::{Material, Mesh, Pattern};
 
-/// The varied mesh, or `None` when the sample leaves the target as its mesh.
-pub(crate) fn varied_mesh(base: &Mesh, s: &Sample) -> Option<Mesh> {
+/// The varied mesh and what was done to it (for the recording's metadata: `appendage`,
+/// `missing_part`, `moved_part`), or `None` when the sample leaves the target as its mesh.
+pub(crate) fn varied_mesh(base: &Mesh, s: &Sample) -> Option<(Mesh, Vec<(String, String)>)> {
     let keys = [
         "target.appendage",
         "target.missing_part",
@@ -49,12 +50,14 @@ pub(crate) fn varied_mesh(base: &Mesh, s: &Sample) -> Option<Mesh> {
             mat.shininess *= g as f32;
         }
     }
+    let mut done = Vec::new();
     let parts = parts_by_size(&m);
     if s.get("target.missing_part").is_some_and(|p| missing_u < p) && parts.len() > 1 {
         // never the largest part: the target stays recognisable
         let gone =
             parts[1 + (pick_missing * (parts.len() - 1) as f64) as usize % (parts.len() - 1)];
         m.triangles.retain(|t| t.material != gone);
+        done.push(("missing_part".to_owned(), format!("material {gone}")));
     }
     if let Some(p) = s.get("target.moved_part")
         && moved_u < p
@@ -67,18 +70,26 @@ pub(crate) fn varied_mesh(base: &Mesh, s: &Sample) -> Option<Mesh> {
                 *p += by;
             }
         }
+        done.push((
+            "moved_part".to_owned(),
+            format!("material {part} by {},{},{} m", by.x, by.y, by.z),
+        ));
     }
     if let Some(p) = s.get("target.appendage")
         && appendage_u < p
     {
-        add_appendage(
+        let length = add_appendage(
             &mut m,
             side,
             s.get("target.appendage_length").unwrap_or(1.0),
             s.get("target.appendage_width").unwrap_or(0.4),
         );
+        done.push((
+            "appendage".to_owned(),
+            format!("{} {length} m", ["+X", "-X", "+Y", "-Y"][side]),
+        ));
     }
-    Some(m)
+    Some((m, done))
 }
 
 /// Materials in use, the one with the largest area first.
@@ -99,8 +110,9 @@ fn parts_by_size(m: &Mesh) -> Vec<u16> {
 }
 
 /// A boom with a panel at its end, out along ±X or ±Y (`side` 0..4) from the middle of that
-/// side of the bounding box: `length` and `width` in bounding radii (about the origin).
-fn add_appendage(m: &mut Mesh, side: usize, length: f64, width: f64) {
+/// side of the bounding box: `length` and `width` in bounding radii (about the origin). Returns
+/// its length, m.
+fn add_appendage(m: &mut Mesh, side: usize, length: f64, width: f64) -> f64 {
     let (mut lo, mut hi) = (
         Vector3::repeat(f64::INFINITY),
         Vector3::repeat(f64::NEG_INFINITY),
@@ -110,7 +122,7 @@ fn add_appendage(m: &mut Mesh, side: usize, length: f64, width: f64) {
         hi = hi.sup(p);
     }
     if !lo.x.is_finite() {
-        return;
+        return 0.0;
     }
     let radius = m
         .triangles
@@ -163,4 +175,5 @@ fn add_appendage(m: &mut Mesh, side: usize, length: f64, width: f64) {
     m.add_box(min, max, [boom_mat; 6]);
     let (min, max) = segment(boom_len, len, width * radius / 2.0, 0.01 * radius);
     m.add_box(min, max, [panel_mat; 6]);
+    len
 }
