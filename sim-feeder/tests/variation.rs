@@ -161,6 +161,14 @@ fn model_error_adds_a_part_the_node_does_not_know() {
     for v in [None, Some(prof.to_str().unwrap())] {
         let r = run(ScenarioKind::FlyAround, 3, 1, v);
         let f = render(&r, &dir.path().join("m.mcap"));
+        // the recording says what the draws did to the target
+        let info = Recording::open(&dir.path().join("m.mcap")).unwrap().info().clone();
+        assert_eq!(
+            info.extra.contains_key("variation.drawn.appendage"),
+            v.is_some(),
+            "{:?}",
+            info.extra
+        );
         covered.push(
             f[0].1
                 .chunks_exact(4)
