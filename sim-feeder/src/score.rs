@@ -17,6 +17,17 @@
 //! NEES = eᵀ Σ⁻¹ e, e = (log(R_true·R_estᵀ), t_true − t_est), over the valid frames whose Σ is
 //! finite and positive definite ([`nees`]). For a calibrated Σ the NEES follows χ² with 6 degrees
 //! of freedom: mean 6, and 95 % of frames at or below [`NEES_CHI2_6_95`].
+//!
+//! Hazards ([`is_hazardous`]): what matters most to a guidance filter is a pose the node
+//! published VALID that is wrong, or wrong by more than its own covariance says: e_q above
+//! [`HAZARD_E_Q_DEG`], e_t above [`HAZARD_E_T`], or the NEES of the covariance's diagonal
+//! ([`nees_diagonal`], 6 dof) above [`HAZARD_NEES`]. The diagonal, not the full matrix, so that
+//! the count from a `poses.csv` (which carries only the diagonal) is the count of the run. An
+//! invalid pose is never hazardous (the filter is told not to use it). A valid pose whose
+//! diagonal is not finite and positive has no NEES: it is hazardous only by its errors (the node
+//! publishes a finite covariance with every valid pose, so such a pose is a file from before
+//! the refinement or a broken node; the per-profile table counts those frames apart). A valid
+//! pose with a non-finite estimate (NaN error) is hazardous.
 
 use std::path::Path;
 
@@ -48,6 +59,17 @@ pub const DEFAULT_SPEEDPLUS_E_Q_DEG: f64 = 0.169;
 /// The 95 % quantile of χ² with 6 degrees of freedom: a calibrated covariance has about 95 % of
 /// the frames' NEES at or below it.
 pub const NEES_CHI2_6_95: f64 = 12.591587243743977;
+
+/// A VALID pose with an orientation error above this, degrees, is hazardous ([`is_hazardous`]).
+pub const HAZARD_E_Q_DEG: f64 = 5.0;
+
+/// A VALID pose with a normalised translation error e_t above this is hazardous.
+pub const HAZARD_E_T: f64 = 0.05;
+
+/// A VALID pose whose NEES from its covariance's diagonal (6 dof) is above this is hazardous:
+/// about χ²₆'s 99.9 % quantile (22.46), so a calibrated covariance has about one such frame in a
+/// thousand.
+pub const HAZARD_NEES: f64 = 22.5;
 
 /// Columns of `poses.csv` (DESIGN §11's, then the refinement's: `refined` and the covariance's
 /// diagonal, rad² then m²).
@@ -265,6 +287,10 @@ pub struct Metrics {
     pub nees_frames: u64,
     /// Whether the NEES used the full covariance or only its diagonal.
     pub nees_covariance: NeesCovariance,
+    /// Hazardous frames ([`is_hazardous`]): published VALID while e_q > [`HAZARD_E_Q_DEG`],
+    /// e_t > [`HAZARD_E_T`] or the diagonal NEES > [`HAZARD_NEES`]. 0 in files from before it.
+    #[serde(default)]
+    pub hazardous_frames: u64,
 }
 
 /// e_t and e_q (rad) of one record.
@@ -300,6 +326,37 @@ pub fn nees(r: &FrameRecord) -> Option<f64> {
     let e = pose_error(r);
     let v = e.dot(&chol.solve(&e));
     v.is_finite().then_some(v)
+}
+
+/// NEES = Σ eᵢ² / Σᵢᵢ from the covariance's diagonal only ([`pose_error`]; 6 dof); `None` when
+/// a diagonal entry is not finite and positive. The hazard test's NEES ([`is_hazardous`]): a
+/// `poses.csv` gives the same value as the run.
+pub fn nees_diagonal(r: &FrameRecord) -> Option<f64> {
+    let e = pose_error(r);
+    let mut sum = 0.0;
+    for k in 0..6 {
+        let var = r.covariance[k][k];
+        if !(var.is_finite() && var > 0.0) {
+            return None;
+        }
+        sum += e[k] * e[k] / var;
+    }
+    sum.is_finite().then_some(sum)
+}
+
+/// Whether a frame is hazardous to a guidance filter: published VALID while its orientation
+/// error is above [`HAZARD_E_Q_DEG`], its e_t above [`HAZARD_E_T`], or its diagonal NEES
+/// ([`nees_diagonal`]) above [`HAZARD_NEES`]. An error that is not a number (a non-finite
+/// estimate) counts as above; an undefined NEES (a diagonal not finite and positive) does not.
+pub fn is_hazardous(r: &FrameRecord) -> bool {
+    if !r.valid {
+        return false;
+    }
+    let (e_t, e_q) = errors(r);
+    let above = |v: f64, limit: f64| v.is_nan() || v > limit;
+    above(e_q.to_degrees(), HAZARD_E_Q_DEG)
+        || above(e_t, HAZARD_E_T)
+        || nees_diagonal(r).is_some_and(|v| v > HAZARD_NEES)
 }
 
 /// Mean; NaN (null in JSON, "no valid pose" in tables) of nothing.
@@ -411,6 +468,7 @@ pub fn score(records: &[FrameRecord], plus: SpeedPlus, bin_m: f64) -> Metrics {
         ),
         nees_frames: nees.len() as u64,
         nees_covariance: NeesCovariance::Full,
+        hazardous_frames: valid.iter().filter(|r| is_hazardous(r)).count() as u64,
     }
 }
 
@@ -933,6 +991,92 @@ mod tests {
     }
 
     #[test]
+    fn a_valid_pose_is_hazardous_on_each_condition_alone_and_an_invalid_one_never() {
+        // σ² = 1 mrad², 1 cm² on every axis (SIGMA2)
+        let ok = with_error(I, [0.0, 0.0, 0.002], [-0.01, 0.02, 0.0]); // NEES 9, e_q 0.11°
+        assert!((nees_diagonal(&ok).unwrap() - nees(&ok).unwrap()).abs() < 1e-9);
+        assert!(!is_hazardous(&ok));
+        // e_q alone: 6° about z with a covariance that covers it (1 rad²), translation exact
+        let mut rot = with_error(I, [0.0, 0.0, 6f64.to_radians()], [0.0; 3]);
+        rot.covariance = diag([1.0, 1.0, 1.0, 1e-4, 1e-4, 1e-4]);
+        assert!(nees_diagonal(&rot).unwrap() < HAZARD_NEES);
+        assert!(is_hazardous(&rot));
+        // …and just under the bound it is not
+        let mut rot_ok = with_error(I, [0.0, 0.0, 4.9f64.to_radians()], [0.0; 3]);
+        rot_ok.covariance = rot.covariance;
+        assert!(!is_hazardous(&rot_ok));
+        // e_t alone: 12 cm at 2 m (e_t 0.06 > 0.05), covered by a 1 m² covariance
+        let mut far = with_error(I, [0.0; 3], [0.0, 0.0, 0.12]);
+        far.covariance = diag([1e-6, 1e-6, 1e-6, 1.0, 1.0, 1.0]);
+        let (e_t, e_q) = errors(&far);
+        assert!(e_t > HAZARD_E_T && e_q == 0.0 && nees_diagonal(&far).unwrap() < 1.0);
+        assert!(is_hazardous(&far));
+        let mut near = with_error(I, [0.0; 3], [0.0, 0.0, 0.08]); // e_t 0.04
+        near.covariance = far.covariance;
+        assert!(!is_hazardous(&near));
+        // NEES alone: 5 mrad and 1 cm off with σ 1 mrad, 1 cm: NEES 25 + 1, errors tiny
+        let tight = with_error(I, [0.005, 0.0, 0.0], [0.01, 0.0, 0.0]);
+        let (e_t, e_q) = errors(&tight);
+        assert!(e_t < 0.01 && e_q.to_degrees() < 0.5);
+        assert!((nees_diagonal(&tight).unwrap() - 26.0).abs() < 1e-6);
+        assert!(is_hazardous(&tight));
+        // the diagonal only: 4 σ off about x and along x (NEES 32 from the diagonal), with a
+        // correlation of 0.9 between them that brings the full NEES to 32 / 1.9
+        let mut corr = with_error(I, [0.004, 0.0, 0.0], [0.04, 0.0, 0.0]);
+        corr.covariance[0][3] = 0.9e-5;
+        corr.covariance[3][0] = 0.9e-5;
+        assert!((nees(&corr).unwrap() - 32.0 / 1.9).abs() < 1e-6);
+        assert!((nees_diagonal(&corr).unwrap() - 32.0).abs() < 1e-6 && is_hazardous(&corr));
+        // an invalid pose is never hazardous, however wrong
+        for r in [rot, far, tight] {
+            assert!(!is_hazardous(&FrameRecord { valid: false, ..r }));
+        }
+        // no usable diagonal: no NEES, so hazardous only by its errors
+        for bad in [f64::INFINITY, f64::NAN, 0.0, -1e-6] {
+            let mut r = tight;
+            r.covariance[2][2] = bad;
+            assert_eq!(nees_diagonal(&r), None, "{bad}");
+            assert!(!is_hazardous(&r), "{bad}");
+            let mut r = rot;
+            r.covariance[2][2] = bad;
+            assert!(is_hazardous(&r), "{bad}");
+        }
+        // a valid pose with a non-finite estimate is hazardous
+        let mut nan = ok;
+        nan.est_t[0] = f64::NAN;
+        assert!(is_hazardous(&nan));
+        // metrics count them over the valid frames
+        let m = score(
+            &[
+                ok,
+                rot,
+                far,
+                tight,
+                FrameRecord {
+                    valid: false,
+                    ..far
+                },
+            ],
+            SpeedPlus::default(),
+            RANGE_BIN_M,
+        );
+        assert_eq!(m.hazardous_frames, 3);
+    }
+
+    #[test]
+    fn metrics_json_from_before_the_hazards_reads_with_none_counted() {
+        let m = score(
+            &[with_error(I, [0.0; 3], [0.0; 3])],
+            SpeedPlus::default(),
+            0.2,
+        );
+        let mut v = serde_json::to_value(&m).unwrap();
+        v.as_object_mut().unwrap().remove("hazardous_frames");
+        let back: Metrics = serde_json::from_value(v).unwrap();
+        assert_eq!(back.hazardous_frames, 0);
+    }
+
+    #[test]
     fn metrics_json_keeps_its_keys_in_order_and_appends_the_refinements() {
         let m = score(
             &[with_error(I, [0.0, 0.0, 0.002], [-0.01, 0.02, 0.0])],
@@ -976,6 +1120,8 @@ mod tests {
                 "nees_inside_95",
                 "nees_frames",
                 "nees_covariance",
+                // the hazards'
+                "hazardous_frames",
             ]
         );
         let v: serde_json::Value = serde_json::from_str(&json).unwrap();
