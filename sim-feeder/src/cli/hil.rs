@@ -11,11 +11,12 @@ use anyhow::bail;
 use clap::{Args, Subcommand};
 use sim_feeder::hil::{
     CAMPAIGN_RECORD_FORMAT, CampaignFile, CampaignRecord, Criteria, FaultPlan, HilOutcome, HilRun,
-    HilSettings, HilSource, HilView, NodeLaunch, campaign_runs, merge_shards, run_hil, run_name,
-    sha256_hex, shard_of, summary_table, write_campaign_report,
+    HilSettings, HilSource, HilView, NodeLaunch, campaign_runs, merge_shards, profile_table,
+    run_hil, run_name, sha256_hex, shard_of, summary_table, write_campaign_report,
 };
 use sim_feeder::run::{BackgroundChoice, PoseSource, SceneOptions};
 use sim_feeder::scenario::{DEFAULT_RATE_HZ, ScenarioKind};
+use sim_feeder::variation::Profile;
 use sim_feeder::view::{DEFAULT_HOST, DEFAULT_PORT, DEFAULT_RATE_HZ as VIEW_RATE_HZ, ViewServer};
 
 use super::args::{
@@ -127,6 +128,11 @@ pub(super) struct HilArgs {
     /// Frames to render.
     #[arg(long)]
     frames: Option<usize>,
+    /// Variation profile to render the run with, sampled from its seed: a built-in one
+    /// (nominal, harsh-light, plenoptic, optics, model-error, miscalibrated) or a profile file
+    /// (a campaign lists them in its `[[run]]`s as `variations = [...]`).
+    #[arg(long, value_name = "NAME|FILE")]
+    variation: Option<String>,
     /// Output folder (a campaign writes one folder per run inside it).
     #[arg(long, required = true)]
     out: Option<PathBuf>,
@@ -286,7 +292,7 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         // the clients see the connection closed, not reset
         server.stop();
     }
-    out!("{}", summary_table(&outcomes));
+    print_summary(&outcomes);
     match record {
         Some(mut r) => {
             r.outcomes = outcomes;
@@ -299,6 +305,14 @@ pub(super) fn run(a: HilArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             }
             Ok(exit_code(&outcomes))
         }
+    }
+}
+
+/// The summary table, then, when a run has a variation profile, the per-profile table.
+fn print_summary(outcomes: &[HilOutcome]) {
+    out!("{}", summary_table(outcomes));
+    if outcomes.iter().any(|o| o.variation.is_some()) {
+        out!("{}", profile_table(outcomes));
     }
 }
 
@@ -325,7 +339,7 @@ fn merge(m: &MergeArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let record = merge_shards(&m.shards)?;
-    out!("{}", summary_table(&record.outcomes));
+    print_summary(&record.outcomes);
     write_campaign(&m.out, &record)?;
     Ok(exit_code(&record.outcomes))
 }
@@ -381,14 +395,40 @@ fn runs(
     from_file: &Criteria,
     flags: &Criteria,
 ) -> anyhow::Result<Runs> {
+    let s = &a.source;
+    if let Some(v) = &a.variation {
+        // profiles apply when rendering: refused before anything is read or started
+        if s.recording.is_some() {
+            bail!(
+                "--variation {v}: a recording is replayed as it is (profiles apply when \
+                 rendering: give --scenario or --trajectory)"
+            );
+        }
+        if s.campaign.is_some() {
+            bail!(
+                "--variation {v}: a campaign names its profiles in its [[run]]s \
+                 (variations = [...])"
+            );
+        }
+    }
+    let variation = match &a.variation {
+        Some(v) => Some(Profile::load(v).map_err(|e| anyhow::anyhow!("--variation: {e}"))?),
+        None => None,
+    };
     let single = |name: String, source: HilSource| -> anyhow::Result<Runs> {
         let scene = SceneOptions {
             background: a.background,
             sun: a.sun,
             mesh: a.mesh.mesh(),
+            variation: variation.clone(),
             ..SceneOptions::default()
         }
         .with_files(a.files.camera.as_deref(), a.files.envelope.as_deref())?;
+        // the profile in the name, as a campaign names its runs
+        let name = match &variation {
+            Some(p) => format!("{name}-{}", p.name),
+            None => name,
+        };
         let run = HilRun {
             name,
             source,
@@ -397,7 +437,6 @@ fn runs(
         };
         Ok((vec![run], from_file.overridden_by(flags), None, None))
     };
-    let s = &a.source;
     Ok(
         match (&s.campaign, s.scenario, &s.trajectory, &s.recording) {
             (Some(c), ..) => {
@@ -414,7 +453,11 @@ fn runs(
                     let scene =
                         scene.with_files(a.files.camera.as_deref(), a.files.envelope.as_deref())?;
                     for r in &mut all {
-                        r.scene = scene.clone();
+                        // each run keeps its own profile
+                        r.scene = SceneOptions {
+                            variation: r.scene.variation.take(),
+                            ..scene.clone()
+                        };
                     }
                 }
                 let shard = a.shard.unwrap_or((0, 1));

@@ -1,5 +1,9 @@
 //! Campaigns: a TOML file of runs (scenarios × seeds, trajectories, recordings) with shared
 //! criteria, expanded into one run per output folder, sharded, and summarised in a table.
+//!
+//! A rendered `[[run]]` may list `variations` (profile names, or profile files relative to the
+//! campaign file): it then expands into scenario × seeds × variations, each run named
+//! `{scenario}-{seed}-{profile}` (without `variations`, `{scenario}-{seed}` as before).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -11,6 +15,7 @@ use super::{Criteria, HilOutcome, HilRun, HilSource};
 use crate::run::{PoseSource, SceneOptions};
 use crate::scenario::{DEFAULT_RATE_HZ, ScenarioKind};
 use crate::score::Metrics;
+use crate::variation::Profile;
 
 /// A campaign file: runs (scenarios × seeds, trajectories, recordings) and shared criteria.
 #[derive(Debug, Clone, Deserialize)]
@@ -58,6 +63,9 @@ pub struct CampaignEntry {
     pub recording: Option<std::path::PathBuf>,
     /// Frames to render.
     pub frames: Option<usize>,
+    /// Variation profiles to render each seed with (built-in names, or files relative to the
+    /// campaign file); absent: the nominal renderer, one run per seed.
+    pub variations: Option<Vec<String>>,
 }
 
 impl CampaignFile {
@@ -106,20 +114,76 @@ pub fn campaign_runs(path: &Path, file: &CampaignFile, out: &Path) -> anyhow::Re
     .with_context(|| format!("campaign {}: [scene]", path.display()))?;
     let mut runs: Vec<HilRun> = Vec::new();
     for (k, e) in file.runs.iter().enumerate() {
-        for (mut name, source) in entry_sources(path, base, k + 1, e)? {
-            // two files with one stem (or a run listed twice) must not share an output folder
-            if runs.iter().any(|r| r.name == name) {
-                name = format!("{name}-{}", runs.len() + 1);
+        let profiles = entry_profiles(path, base, k + 1, e)?;
+        for (name, source) in entry_sources(path, base, k + 1, e)? {
+            for profile in &profiles {
+                let mut name = match profile {
+                    Some(p) => format!("{name}-{}", p.name),
+                    None => name.clone(),
+                };
+                // two files with one stem (or a run listed twice) must not share an output folder
+                if runs.iter().any(|r| r.name == name) {
+                    name = format!("{name}-{}", runs.len() + 1);
+                }
+                runs.push(HilRun {
+                    out: out.join(&name),
+                    name,
+                    source: source.clone(),
+                    scene: SceneOptions {
+                        variation: profile.clone(),
+                        ..scene.clone()
+                    },
+                });
             }
-            runs.push(HilRun {
-                out: out.join(&name),
-                name,
-                source,
-                scene: scene.clone(),
-            });
         }
     }
     Ok(runs)
+}
+
+/// The profiles `[[run]]` number `number` of campaign `path` renders each of its seeds with:
+/// `[None]` without `variations`. A built-in name is taken as it is, anything else as a file
+/// relative to `base`; a bad one is refused naming the campaign, the run and the value.
+fn entry_profiles(
+    path: &Path,
+    base: &Path,
+    number: usize,
+    e: &CampaignEntry,
+) -> anyhow::Result<Vec<Option<Profile>>> {
+    let Some(names) = &e.variations else {
+        return Ok(vec![None]);
+    };
+    let refuse = |why: String| {
+        anyhow::anyhow!(
+            "campaign {}: run {number}: variations: {why}",
+            path.display()
+        )
+    };
+    if e.recording.is_some() {
+        return Err(refuse(
+            "a recording is replayed as it is (profiles apply when rendering a scenario or \
+             trajectory)"
+                .to_owned(),
+        ));
+    }
+    if names.is_empty() {
+        return Err(refuse(
+            "the list is empty (leave it out for the nominal renderer)".to_owned(),
+        ));
+    }
+    names
+        .iter()
+        .map(|v| {
+            let builtin = crate::variation::BUILTIN.iter().any(|b| b.0 == v);
+            let arg = if builtin {
+                v.clone()
+            } else {
+                base.join(v).to_string_lossy().into_owned()
+            };
+            Profile::load(&arg)
+                .map(Some)
+                .map_err(|err| refuse(format!("`{v}`: {err}")))
+        })
+        .collect()
 }
 
 /// The named sources of `[[run]]` number `number` (1-based) of campaign `path`; files are
@@ -255,16 +319,18 @@ fn weighted(os: &[&HilOutcome], f: impl Fn(&Metrics) -> Option<(f64, u64)>) -> O
     (weight > 0).then(|| sum / weight as f64)
 }
 
-/// A row per scenario (the run name up to its last `-`): frame-weighted means of the per-run
-/// scores and how many runs passed.
+/// A row per scenario (the run name, without its profile, up to its last `-`): frame-weighted
+/// means of the per-run scores and how many runs passed.
 fn scenario_totals(outcomes: &[HilOutcome]) -> String {
     let mut groups: BTreeMap<String, Vec<&HilOutcome>> = BTreeMap::new();
     for o in outcomes {
-        let scen = o
-            .name
-            .rsplit_once('-')
-            .map_or(o.name.as_str(), |(a, _)| a)
-            .to_string();
+        // `{scenario}-{seed}-{profile}`: the profile's name may itself hold a `-`
+        let name = o
+            .variation
+            .as_ref()
+            .and_then(|v| o.name.strip_suffix(v.as_str())?.strip_suffix('-'))
+            .unwrap_or(&o.name);
+        let scen = name.rsplit_once('-').map_or(name, |(a, _)| a).to_string();
         groups.entry(scen).or_default().push(o);
     }
     let mut s = String::new();
@@ -383,9 +449,163 @@ mod tests {
         );
     }
 
+    #[test]
+    fn variations_expand_each_seed_into_one_run_per_profile() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("p")).unwrap();
+        std::fs::write(
+            dir.path().join("p/mine.toml"),
+            "name = \"dim\"\n[light]\nexposure_ev = -1.0\n",
+        )
+        .unwrap();
+        let c = dir.path().join("c.toml");
+        let file: CampaignFile = toml::from_str(
+            "[[run]]\nscenario = \"approach\"\nseeds = [201, 202]\n\
+             variations = [\"nominal\", \"harsh-light\", \"p/mine.toml\"]\nframes = 5\n\n\
+             [[run]]\nscenario = \"tumble\"\nseeds = [7]\n",
+        )
+        .unwrap();
+        let runs = campaign_runs(&c, &file, Path::new("/out")).unwrap();
+        let names: Vec<&str> = runs.iter().map(|r| r.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "approach-201-nominal",
+                "approach-201-harsh-light",
+                "approach-201-dim",
+                "approach-202-nominal",
+                "approach-202-harsh-light",
+                "approach-202-dim",
+                // no `variations`: no suffix, no profile, as before
+                "tumble-7",
+            ]
+        );
+        let profiles: Vec<Option<&str>> = runs
+            .iter()
+            .map(|r| r.scene.variation.as_ref().map(|p| p.name.as_str()))
+            .collect();
+        assert_eq!(
+            profiles,
+            [
+                Some("nominal"),
+                Some("harsh-light"),
+                Some("dim"),
+                Some("nominal"),
+                Some("harsh-light"),
+                Some("dim"),
+                None
+            ]
+        );
+        let mine = runs[2].scene.variation.as_ref().unwrap();
+        assert_eq!(
+            mine.source,
+            dir.path().join("p/mine.toml").display().to_string()
+        );
+        assert_eq!(runs[1].out, Path::new("/out/approach-201-harsh-light"));
+        for r in &runs[..6] {
+            let HilSource::Render(PoseSource::Scenario { seed, frames, .. }) = r.source else {
+                panic!("{}: not a scenario", r.name)
+            };
+            assert!(r.name.contains(&seed.to_string()) && frames == Some(5));
+        }
+    }
+
+    #[test]
+    fn a_bad_variation_is_refused_naming_the_campaign_the_run_and_the_value() {
+        let refused = |runs: &str| {
+            let file: CampaignFile = toml::from_str(runs).unwrap();
+            format!(
+                "{:#}",
+                campaign_runs(Path::new("/c/robust.toml"), &file, Path::new("o")).unwrap_err()
+            )
+        };
+        let e = refused(
+            "[[run]]\nscenario = \"tumble\"\nseeds = [1]\n\n\
+             [[run]]\nscenario = \"approach\"\nseeds = [1]\nvariations = [\"nominal\", \"harsh-lite\"]\n",
+        );
+        assert!(
+            e.contains("campaign /c/robust.toml: run 2: variations: `harsh-lite`")
+                && e.contains("not a built-in profile (nominal, harsh-light,"),
+            "{e}"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let bad = dir.path().join("bad.toml");
+        std::fs::write(&bad, "[light]\nexposure_ev = 99.0\n").unwrap();
+        let e = refused(&format!(
+            "[[run]]\nscenario = \"tumble\"\nseeds = [1]\nvariations = [{:?}]\n",
+            bad.display().to_string()
+        ));
+        assert!(
+            e.contains("run 1: variations: `") && e.contains("bad.toml: light.exposure_ev"),
+            "{e}"
+        );
+        let e = refused("[[run]]\nrecording = \"r.mcap\"\nvariations = [\"optics\"]\n");
+        assert!(
+            e.contains("run 1: variations: a recording is replayed as it is"),
+            "{e}"
+        );
+        let e = refused("[[run]]\nscenario = \"tumble\"\nseeds = [1]\nvariations = []\n");
+        assert!(e.contains("run 1: variations: the list is empty"), "{e}");
+    }
+
+    #[test]
+    fn the_robustness_campaign_is_every_scenario_by_every_profile_on_seeds_201_and_202() {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/campaigns/robustness.toml");
+        let file = CampaignFile::load(&path).unwrap();
+        let runs = campaign_runs(&path, &file, Path::new("o")).unwrap();
+        assert_eq!(runs.len(), 5 * 6 * 2);
+        let profiles: std::collections::BTreeSet<&str> = runs
+            .iter()
+            .map(|r| r.scene.variation.as_ref().unwrap().name.as_str())
+            .collect();
+        let builtin: std::collections::BTreeSet<&str> =
+            crate::variation::BUILTIN.iter().map(|b| b.0).collect();
+        assert_eq!(profiles, builtin);
+        for r in &runs {
+            let HilSource::Render(PoseSource::Scenario { seed, frames, .. }) = r.source else {
+                panic!("{}: not a scenario", r.name)
+            };
+            assert!((201..=202).contains(&seed), "{}: seeds in the 200s", r.name);
+            assert_eq!(frames, Some(100), "{}", r.name);
+        }
+        // a measurement campaign: no bound but the one that lets a run reject every frame
+        assert_eq!(
+            file.criteria,
+            Criteria {
+                min_valid_poses: Some(0),
+                ..Criteria::default()
+            }
+        );
+    }
+
+    #[test]
+    fn scenario_totals_group_runs_of_every_profile_under_their_scenario() {
+        use crate::score::{RANGE_BIN_M, SpeedPlus, score};
+        let m = score(&[], SpeedPlus::default(), RANGE_BIN_M);
+        let mut os = vec![
+            outcome("approach-earth-201-harsh-light", m.clone(), vec![]),
+            outcome("approach-earth-202-nominal", m.clone(), vec![]),
+            outcome("approach-201-harsh-light", m.clone(), vec![]),
+        ];
+        os[0].variation = Some("harsh-light".into());
+        os[1].variation = Some("nominal".into());
+        os[2].variation = Some("harsh-light".into());
+        let t = summary_table(&os);
+        let totals: Vec<&str> = t
+            .lines()
+            .skip_while(|l| !l.starts_with("totals per scenario"))
+            .skip(1)
+            .map(|l| l.split_whitespace().next().unwrap())
+            .collect();
+        assert_eq!(totals, ["approach", "approach-earth"], "{t}");
+        assert!(t.contains("2/2 pass") && t.contains("1/1 pass"), "{t}");
+    }
+
     fn outcome(name: &str, m: Metrics, criteria: Vec<crate::hil::CriterionResult>) -> HilOutcome {
         HilOutcome {
             name: name.into(),
+            variation: None,
             pass: criteria.iter().all(|c| c.pass),
             metrics: m,
             criteria,

@@ -228,3 +228,103 @@ fn name_ref<'a>(runs: &'a [String], name: &str) -> &'a str {
         .find(|r| r.as_str() == name)
         .map_or("", String::as_str)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::score::{SpeedPlus, score};
+
+    fn outcome(name: &str, variation: Option<&str>) -> HilOutcome {
+        HilOutcome {
+            name: name.into(),
+            variation: variation.map(Into::into),
+            metrics: score(&[], SpeedPlus::default(), 0.2),
+            criteria: vec![],
+            pass: true,
+            error: None,
+            interrupted: false,
+            out: PathBuf::from("/elsewhere").join(name),
+        }
+    }
+
+    fn record(shard: usize, outcomes: Vec<HilOutcome>) -> CampaignRecord {
+        CampaignRecord {
+            format: CAMPAIGN_RECORD_FORMAT,
+            campaign: "robustness.toml".into(),
+            campaign_sha256: "ab".into(),
+            runs: vec![
+                "approach-201-nominal".into(),
+                "approach-201-harsh-light".into(),
+                "tumble-201".into(),
+            ],
+            shard: [shard, 2],
+            criteria: Criteria::default(),
+            faults_sha256: None,
+            merged_from: vec![],
+            outcomes,
+        }
+    }
+
+    #[test]
+    fn merged_shards_keep_each_runs_variation() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("s0"), dir.path().join("s1"));
+        for d in [&a, &b] {
+            std::fs::create_dir(d).unwrap();
+        }
+        record(
+            0,
+            vec![
+                outcome("approach-201-nominal", Some("nominal")),
+                outcome("tumble-201", None),
+            ],
+        )
+        .write(&a)
+        .unwrap();
+        record(
+            1,
+            vec![outcome("approach-201-harsh-light", Some("harsh-light"))],
+        )
+        .write(&b)
+        .unwrap();
+        let text = std::fs::read_to_string(b.join(CAMPAIGN_JSON)).unwrap();
+        assert!(text.contains("\"variation\": \"harsh-light\""), "{text}");
+        let m = merge_shards(&[b.clone(), a.clone()]).unwrap();
+        let got: Vec<(&str, Option<&str>)> = m
+            .outcomes
+            .iter()
+            .map(|o| (o.name.as_str(), o.variation.as_deref()))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                ("approach-201-nominal", Some("nominal")),
+                ("approach-201-harsh-light", Some("harsh-light")),
+                ("tumble-201", None),
+            ]
+        );
+        // and the merged record writes and reads back with them
+        let merged = dir.path().join("merged");
+        std::fs::create_dir(&merged).unwrap();
+        m.write(&merged).unwrap();
+        let back = CampaignRecord::load(&merged).unwrap();
+        assert_eq!(back.outcomes[1].variation.as_deref(), Some("harsh-light"));
+        assert_eq!(back.outcomes[1].out, b.join("approach-201-harsh-light"));
+    }
+
+    #[test]
+    fn a_campaign_json_from_before_profiles_reads_with_no_variation() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut v = serde_json::to_value(record(0, vec![outcome("tumble-201", None)])).unwrap();
+        let o = v["outcomes"][0].as_object_mut().unwrap();
+        o.remove("variation");
+        o["metrics"]
+            .as_object_mut()
+            .unwrap()
+            .remove("hazardous_frames");
+        std::fs::write(dir.path().join(CAMPAIGN_JSON), v.to_string()).unwrap();
+        let r = CampaignRecord::load(dir.path()).unwrap();
+        assert_eq!(r.outcomes[0].variation, None);
+        assert_eq!(r.outcomes[0].metrics.hazardous_frames, 0);
+    }
+}

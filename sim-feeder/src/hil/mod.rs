@@ -19,13 +19,16 @@
 //! A campaign ([`CampaignFile`]) expands into runs ([`campaign_runs`]), one output folder each,
 //! optionally one shard of them; [`summary_table`] prints the rows and per-scenario totals, and
 //! `campaign.json` ([`CampaignRecord`]) records them so that [`merge_shards`] can put the shards
-//! of a campaign run on several machines back together.
+//! of a campaign run on several machines back together. A campaign's runs may each be rendered
+//! with a variation profile ([`crate::variation`]; `variations = [...]` in a `[[run]]`); then
+//! [`profile_table`] pools their frames per profile, hazards first.
 
 mod campaign;
 mod criteria;
 mod faults;
 mod merge;
 mod node;
+mod profiles;
 mod run;
 mod run_mcap;
 
@@ -43,6 +46,10 @@ pub use faults::{Fault, FaultKind, FaultPlan, FaultReport};
 pub use merge::{
     CAMPAIGN_JSON, CAMPAIGN_RECORD_FORMAT, CampaignRecord, merge_shards, sha256_file, sha256_hex,
     write_whole,
+};
+pub use profiles::{
+    NO_PROFILE, PROFILE_COLUMNS, ProfileGroup, ProfileRow, hazard_definition, profile_groups,
+    profile_table, profile_table_of,
 };
 pub use run::run_hil;
 pub use run_mcap::{RUN_MCAP, RUN_METADATA_NAME};
@@ -130,6 +137,10 @@ pub struct HilView {
 pub struct HilOutcome {
     /// Run name.
     pub name: String,
+    /// The variation profile the run was rendered with (its name), `None` for none (the
+    /// nominal renderer, a recording, or a campaign.json from before profiles).
+    #[serde(default)]
+    pub variation: Option<String>,
     /// Scores (of what was collected).
     pub metrics: Metrics,
     /// Criteria results.

@@ -121,6 +121,11 @@ pub fn run_hil(run: &HilRun, s: &HilSettings) -> anyhow::Result<HilOutcome> {
     )?;
     Ok(HilOutcome {
         name: run.name.clone(),
+        // a recording is replayed as it is: only a rendered run has a profile
+        variation: match run.source {
+            HilSource::Render(_) => run.scene.variation.as_ref().map(|p| p.name.clone()),
+            HilSource::Recording(_) => None,
+        },
         metrics,
         criteria,
         pass,

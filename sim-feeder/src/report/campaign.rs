@@ -292,6 +292,7 @@ mod tests {
         let m = score(&[], SpeedPlus::default(), RANGE_BIN_M);
         let o = |name: &str, c: Vec<CriterionResult>, error: Option<&str>| HilOutcome {
             name: name.into(),
+            variation: None,
             metrics: m.clone(),
             pass: error.is_none() && c.iter().all(|c| c.pass),
             criteria: c,
