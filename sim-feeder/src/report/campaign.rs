@@ -1,13 +1,18 @@
 //! The campaign report: `report.html` in a campaign's (or merged campaign's) folder. A banner
-//! with how many runs passed, then every run sorted by its worst criterion (a run that could
-//! not complete first, then by how far its worst criterion is from its limit), each linking
-//! its own report; the per-scenario totals; the criteria. One self-contained file.
+//! with how many runs passed; when runs have variation profiles, a row per profile (hazards
+//! first, frames pooled from the runs' `poses.csv`) and a plot of error against claimed σ per
+//! profile; then every run sorted by its worst criterion (a run that could not complete first,
+//! then by how far its worst criterion is from its limit), each linking its own report; the
+//! per-scenario totals; the criteria. One self-contained file (the plot inline as SVG).
 
 use std::fmt::Write as _;
 use std::path::{Component, Path, PathBuf};
 
 use super::esc;
-use crate::hil::{CampaignRecord, CriterionResult, HilOutcome, summary_table};
+use super::plots::error_vs_sigma;
+use crate::hil::{
+    CampaignRecord, CriterionResult, HilOutcome, ProfileRow, profile_groups, summary_table,
+};
 
 /// How far a criterion is from failing: value / limit for a maximum, limit / value for a
 /// minimum (above 1 fails), +∞ when its metric is undefined.
@@ -110,6 +115,55 @@ fn num(v: f64, prec: usize) -> String {
     }
 }
 
+/// The per-profile table (hazards first) and the plot of error against claimed σ.
+fn profiles_section(h: &mut String, os: &[HilOutcome]) {
+    let groups = profile_groups(os);
+    let _ = write!(
+        h,
+        "<h2 id=\"profiles\">Per profile, hazards first</h2><p>Each profile's frames pooled over \
+         its runs (every run's poses.csv), so p95 and max are over all of them; {}. e_q in \
+         degrees; valid % of the frames, refined % of the valid ones; NEES: mean over the valid \
+         frames of the NEES from the covariance's diagonal (6 when calibrated); - where \
+         undefined.</p><table><tr><th class=\"l\">profile</th><th>runs</th><th>frames</th>\
+         <th>hazardous</th><th>e_q mean</th><th>e_q p95</th><th>e_q max</th><th>e_t mean</th>\
+         <th>valid %</th><th>refined %</th><th>NEES</th><th class=\"l\">note</th></tr>",
+        esc(&crate::hil::hazard_definition()),
+    );
+    for g in &groups {
+        let r = ProfileRow::of(g);
+        let c = r.cells();
+        let hazardous = r.metrics.as_ref().is_some_and(|m| m.hazardous_frames > 0);
+        let _ = write!(
+            h,
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td{}>{}</td>",
+            esc(&r.profile),
+            r.runs,
+            c[0],
+            if hazardous { " class=\"haz\"" } else { "" },
+            c[1],
+        );
+        for v in &c[2..] {
+            let _ = write!(h, "<td>{v}</td>");
+        }
+        let _ = write!(h, "<td class=\"l\">{}</td></tr>", esc(&r.note()));
+    }
+    h.push_str("</table>");
+    let series: Vec<(&str, &[crate::score::FrameRecord])> = groups
+        .iter()
+        .map(|g| (g.profile.as_str(), g.records.as_slice()))
+        .collect();
+    let _ = write!(
+        h,
+        "<h3>Error against claimed sigma, per profile</h3><p>Valid frames: the rotation error \
+         (deg) against the claimed 1-sigma rotation (the square root of cov_rx + cov_ry + \
+         cov_rz), the translation error (m) against the claimed sigma_t (the square root of \
+         cov_tx + cov_ty + cov_tz), log-log. On y = x a frame is as far off as the node says \
+         it may be; a frame above y = 3x is far outside what its covariance claims.</p><div class=\"plot\" \
+         id=\"error-vs-sigma\">{}</div>",
+        error_vs_sigma(&series)
+    );
+}
+
 /// Writes the campaign report of `record` into `dir` (through a `.partial` file); its path.
 pub fn write_campaign_report(dir: &Path, record: &CampaignRecord) -> anyhow::Result<PathBuf> {
     let os = &record.outcomes;
@@ -127,6 +181,7 @@ pub fn write_campaign_report(dir: &Path, record: &CampaignRecord) -> anyhow::Res
          td.l{{text-align:left}} .banner{{font-size:1.6em;font-weight:bold;padding:12px 16px;\
          border-radius:6px;color:#fff}} .banner.PASS{{background:#1a7f37}} .banner.FAIL{{background:#c62828}}\
          tr.FAIL td{{background:#fdecea}} th.l{{text-align:left}} pre{{font-size:12px;overflow-x:auto}}\
+         td.haz{{background:#c62828;color:#fff;font-weight:bold}} .plot svg{{display:block;max-width:100%;height:auto}}\
          </style></head><body><h1>{t}</h1><div class=\"banner {cls}\">{cls}: {passed} of {n} runs \
          passed{broken}</div>",
         t = esc(&title),
@@ -186,6 +241,9 @@ pub fn write_campaign_report(dir: &Path, record: &CampaignRecord) -> anyhow::Res
             os.len(),
             record.runs.len()
         );
+    }
+    if os.iter().any(|o| o.variation.is_some()) {
+        profiles_section(&mut h, os);
     }
     h.push_str(
         "<h2>Runs, worst first</h2><p>Sorted by the run's worst criterion: value / limit for a \
@@ -270,6 +328,106 @@ mod tests {
             pass,
             undefined: None,
         }
+    }
+
+    #[test]
+    fn a_campaign_with_profiles_shows_their_table_and_plot_before_the_runs() {
+        use crate::score::{FrameRecord, RANGE_BIN_M, SpeedPlus, score, write_poses_csv};
+        let dir = tempfile::tempdir().unwrap();
+        let rec = |seq: u64, dz: f64| {
+            let mut covariance = [[0.0; 6]; 6];
+            for (k, c) in covariance.iter_mut().enumerate() {
+                c[k] = 1e-4;
+            }
+            FrameRecord {
+                seq,
+                t_ns: seq * 100_000_000,
+                mode: 1,
+                valid: true,
+                est_t: [0.0, 0.0, 2.0 + dz],
+                est_q: [1.0, 0.0, 0.0, 0.0],
+                true_t: [0.0, 0.0, 2.0],
+                true_q: [1.0, 0.0, 0.0, 0.0],
+                latency_us: 900,
+                rejected: false,
+                recomputes: 0,
+                refined: true,
+                covariance,
+            }
+        };
+        let mut outcomes = Vec::new();
+        for (name, profile, dz) in [
+            ("tumble-201-nominal", "nominal", 0.001),
+            ("tumble-201-plenoptic", "plenoptic", 0.2),
+        ] {
+            let out = dir.path().join(name);
+            std::fs::create_dir_all(&out).unwrap();
+            let recs: Vec<FrameRecord> = (0..5).map(|k| rec(k, dz * (k + 1) as f64)).collect();
+            write_poses_csv(&out.join("poses.csv"), &recs).unwrap();
+            outcomes.push(HilOutcome {
+                name: name.into(),
+                variation: Some(profile.into()),
+                metrics: score(&recs, SpeedPlus::default(), RANGE_BIN_M),
+                criteria: vec![],
+                pass: true,
+                error: None,
+                interrupted: false,
+                out,
+            });
+        }
+        let record = CampaignRecord {
+            format: crate::hil::CAMPAIGN_RECORD_FORMAT,
+            campaign: "robustness.toml".into(),
+            campaign_sha256: "00".into(),
+            runs: outcomes.iter().map(|o| o.name.clone()).collect(),
+            shard: [0, 1],
+            criteria: Default::default(),
+            faults_sha256: None,
+            merged_from: vec![],
+            outcomes,
+        };
+        let path = write_campaign_report(dir.path(), &record).unwrap();
+        let html = std::fs::read_to_string(path).unwrap();
+        let at = |s: &str| {
+            html.find(s)
+                .unwrap_or_else(|| panic!("`{s}` not in the report"))
+        };
+        assert!(at("id=\"profiles\"") < at("Runs, worst first"));
+        assert!(at("<th>hazardous</th>") < at("<th>e_q mean</th>"));
+        // nominal: 1-5 mm off, none hazardous; plenoptic: 0.2-1.0 m off (e_t 0.1-0.5), all
+        assert!(
+            html.contains("<td class=\"l\">nominal</td><td>1</td><td>5</td><td>0</td>"),
+            "{html}"
+        );
+        assert!(
+            html.contains(
+                "<td class=\"l\">plenoptic</td><td>1</td><td>5</td><td class=\"haz\">5</td>"
+            ),
+            "{html}"
+        );
+        assert!(html.contains("e_q &gt; 5 deg, e_t &gt; 0.05"));
+        let plot = &html[at("id=\"error-vs-sigma\"")..];
+        assert!(
+            plot.starts_with("id=\"error-vs-sigma\"><svg"),
+            "{plot:.200}"
+        );
+        for needle in [
+            "nominal (5 frames)",
+            "plenoptic (5 frames)",
+            "y = x",
+            "y = 3x",
+        ] {
+            assert!(plot.contains(needle), "`{needle}` not in the plot");
+        }
+        assert!(!html.contains("<script") && !html.contains("<link") && !html.contains("<img"));
+        // without profiles there is neither
+        let mut plain = record.clone();
+        for o in &mut plain.outcomes {
+            o.variation = None;
+        }
+        let html =
+            std::fs::read_to_string(write_campaign_report(dir.path(), &plain).unwrap()).unwrap();
+        assert!(!html.contains("id=\"profiles\"") && !html.contains("error-vs-sigma"));
     }
 
     #[test]

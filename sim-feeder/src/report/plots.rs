@@ -404,6 +404,132 @@ pub(super) fn nees_per_frame(recs: &[FrameRecord]) -> Svg {
     })
 }
 
+/// Colours of the profiles in [`error_vs_sigma`], in the table's order (then again).
+const PROFILE_COLOURS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(188, 189, 34),
+];
+
+/// (claimed 1-σ, error) of a valid frame: rotation in degrees (√(cov_rx + cov_ry + cov_rz)
+/// against the angle between estimate and truth), translation in metres (√(cov_tx + cov_ty +
+/// cov_tz) against ‖t − t*‖); `None` for a σ that is not finite and positive or an error that
+/// is not finite.
+pub(super) fn sigma_and_error(r: &FrameRecord) -> Option<[(f64, f64); 2]> {
+    if !r.valid {
+        return None;
+    }
+    let sigma = |k: usize| {
+        (r.covariance[k][k] + r.covariance[k + 1][k + 1] + r.covariance[k + 2][k + 2]).sqrt()
+    };
+    let (sr, st) = (sigma(0).to_degrees(), sigma(3));
+    let e_q = errors(r).1.to_degrees();
+    let e_t = (0..3)
+        .map(|k| (r.est_t[k] - r.true_t[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let ok = |s: f64, e: f64| s.is_finite() && s > 0.0 && e.is_finite();
+    (ok(sr, e_q) && ok(st, e_t)).then_some([(sr, e_q), (st, e_t)])
+}
+
+/// Error against claimed σ per profile, log-log: rotation (deg) on the left, translation (m)
+/// on the right, valid frames only, a colour per profile (legend), with y = x (the error as
+/// large as the σ the node claims) and y = 3x (three times). Frames that fall on one pixel of
+/// one profile are drawn once (a campaign has thousands); an exact estimate sits on the bottom
+/// edge.
+pub(super) fn error_vs_sigma(profiles: &[(&str, &[FrameRecord])]) -> Svg {
+    svg(900, 460, |root| {
+        let pts: Vec<Vec<[(f64, f64); 2]>> = profiles
+            .iter()
+            .map(|(_, recs)| recs.iter().filter_map(sigma_and_error).collect())
+            .collect();
+        let parts = root.split_evenly((1, 2));
+        for (k, area) in parts.iter().enumerate() {
+            let all = || pts.iter().flatten().map(|p| p[k]);
+            // one range for both axes, so that y = x is the diagonal
+            let positive = || all().flat_map(|(s, e)| [s, e]).filter(|v| *v > 0.0);
+            let lo = positive().fold(f64::INFINITY, f64::min);
+            let hi = positive().fold(0.0f64, f64::max);
+            let (lo, hi) = if lo.is_finite() && hi > 0.0 {
+                (lo / 2.0, hi * 2.0)
+            } else {
+                (1e-3, 1.0)
+            };
+            let (title, unit) = if k == 0 {
+                ("rotation error vs claimed 1-sigma (deg)", "deg")
+            } else {
+                ("translation error vs claimed sigma_t (m)", "m")
+            };
+            let mut c = ChartBuilder::on(area)
+                .margin(8)
+                .x_label_area_size(40)
+                .y_label_area_size(64)
+                .caption(title, CAPTION)
+                .build_cartesian_2d((lo..hi).log_scale(), (lo..hi).log_scale())
+                .map_err(|e| e.to_string())?;
+            c.configure_mesh()
+                .label_style(LABEL)
+                .axis_desc_style(LABEL)
+                .light_line_style(WHITE)
+                .x_desc(format!("claimed sigma ({unit})"))
+                .y_desc(format!("error ({unit})"))
+                .x_label_formatter(&log_label)
+                .y_label_formatter(&log_label)
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (factor, colour, label) in [
+                (1.0, BLACK, "y = x"),
+                (3.0, RGBColor(120, 120, 120), "y = 3x"),
+            ] {
+                // y = factor·x across the panel, as far as it stays inside
+                c.draw_series(LineSeries::new(
+                    [(lo, lo * factor), (hi / factor, hi)],
+                    colour.stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
+            }
+            // about one bin per pixel of a 400 px panel
+            let per_decade = 400.0 / (hi / lo).log10().max(1e-9);
+            let bin = |v: f64| (v.max(lo).log10() * per_decade).round() as i64;
+            for (i, (name, _)) in profiles.iter().enumerate() {
+                let colour = PROFILE_COLOURS[i % PROFILE_COLOURS.len()];
+                let mut seen = std::collections::HashSet::new();
+                let drawn: Vec<(f64, f64)> = pts[i]
+                    .iter()
+                    .map(|p| p[k])
+                    .filter(|&(s, e)| seen.insert((bin(s), bin(e))))
+                    .map(|(s, e)| (s, e.max(lo)))
+                    .collect();
+                c.draw_series(
+                    drawn
+                        .iter()
+                        .map(|&p| Circle::new(p, 2, colour.mix(0.8).filled())),
+                )
+                .map_err(|e| e.to_string())?
+                .label(format!("{name} ({} frames)", pts[i].len()))
+                .legend(move |(x, y)| Circle::new((x + 8, y), 3, colour.filled()));
+            }
+            if k == 0 {
+                c.configure_series_labels()
+                    .label_font(LABEL)
+                    .position(SeriesLabelPosition::UpperLeft)
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        Ok(())
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
