@@ -170,7 +170,7 @@ pub const PROFILE_COLUMNS: [&str; 11] = [
     "e_t mean",
     "valid%",
     "refined%",
-    "NEES",
+    "NEES(diag)",
 ];
 
 /// The per-profile table: a row per profile of `outcomes` (their frames pooled from each run's
@@ -194,7 +194,7 @@ pub fn profile_table_of(rows: &[ProfileRow]) -> String {
         .unwrap_or(16);
     let line = |cells: &[&str]| {
         let mut s = format!("{:<width$} {:>4}", cells[0], cells[1]);
-        for (c, w) in cells[2..].iter().zip([6, 9, 9, 9, 9, 9, 7, 8, 7]) {
+        for (c, w) in cells[2..].iter().zip([6, 9, 9, 9, 9, 9, 7, 8, 10]) {
             s += &format!(" {c:>w$}");
         }
         s

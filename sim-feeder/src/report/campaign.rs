@@ -126,7 +126,7 @@ fn profiles_section(h: &mut String, os: &[HilOutcome]) {
          frames of the NEES from the covariance's diagonal (6 when calibrated); - where \
          undefined.</p><table><tr><th class=\"l\">profile</th><th>runs</th><th>frames</th>\
          <th>hazardous</th><th>e_q mean</th><th>e_q p95</th><th>e_q max</th><th>e_t mean</th>\
-         <th>valid %</th><th>refined %</th><th>NEES</th><th class=\"l\">note</th></tr>",
+         <th>valid %</th><th>refined %</th><th>NEES (diag.)</th><th class=\"l\">note</th></tr>",
         esc(&crate::hil::hazard_definition()),
     );
     for g in &groups {
