@@ -654,3 +654,107 @@ fn a_closed_stdout_does_not_stop_a_run_or_change_its_exit_code() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(out.join("report.html").is_file() && out.join("metrics.json").is_file());
 }
+
+#[test]
+fn a_slice_of_the_robustness_campaign_has_a_row_per_profile_with_its_hazards() {
+    // the committed robustness campaign with 20 frames a run instead of 100, and of its 60 runs
+    // every 31st (shard 0/31): approach-201-nominal and tumble-202-harsh-light, two profiles.
+    // Structure only: whether a profile changes the errors is the renderer's to show
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo().join("deploy/campaigns/robustness.toml")).unwrap();
+    assert_eq!(text.matches("frames = 100").count(), 5, "{text}");
+    let campaign = dir.path().join("robustness.toml");
+    std::fs::write(&campaign, text.replace("frames = 100", "frames = 20")).unwrap();
+    let out = dir.path().join("robustness");
+    let o = hil(
+        &out,
+        &[
+            "--campaign",
+            campaign.to_str().unwrap(),
+            "--shard",
+            "0/31",
+            "--no-run-mcap",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    // no bound but min_valid_poses = 0: every run that completes passes
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let runs = [
+        ("approach-201-nominal", "nominal"),
+        ("tumble-202-harsh-light", "harsh-light"),
+    ];
+    let rec = campaign_json(&out);
+    assert_eq!(rec["runs"].as_array().unwrap().len(), 60);
+    let outcomes = rec["outcomes"].as_array().unwrap();
+    assert_eq!(outcomes.len(), 2, "{rec}");
+    // the per-profile table comes after the summary, its hazards first
+    let table = stdout
+        .split_once("totals per scenario")
+        .map(|(_, t)| t)
+        .and_then(|t| t.split_once("per profile, frames pooled over its runs ("))
+        .map(|(_, t)| t)
+        .unwrap_or_else(|| panic!("no per-profile table after the summary:\n{stdout}"));
+    assert!(
+        table.contains(
+            "e_q > 5 deg, e_t > 0.05 or the pose's NEES (covariance diagonal, 6 dof) > 22.5"
+        ),
+        "{table}"
+    );
+    let mut lines = table.lines().skip(1);
+    let head: Vec<&str> = lines.next().unwrap().split_whitespace().collect();
+    assert_eq!(
+        head[..4],
+        ["profile", "runs", "frames", "hazardous"],
+        "{table}"
+    );
+    for ((run, profile), outcome) in runs.iter().zip(outcomes) {
+        assert_eq!(outcome["name"], *run);
+        assert_eq!(outcome["variation"], *profile, "{outcome}");
+        // the hazards counted again from the run's poses.csv, frame by frame
+        let poses = sim_feeder::score::read_poses_csv(&out.join(run).join("poses.csv")).unwrap();
+        assert_eq!(poses.len(), 20, "{run}");
+        let hazards = poses
+            .iter()
+            .filter(|r| sim_feeder::score::is_hazardous(r))
+            .count();
+        let valid = poses.iter().filter(|r| r.valid).count();
+        assert_eq!(
+            outcome["metrics"]["hazardous_frames"], hazards,
+            "{run}: metrics.json"
+        );
+        let row: Vec<&str> = lines
+            .next()
+            .unwrap_or_else(|| panic!("no row for {profile}:\n{table}"))
+            .split_whitespace()
+            .collect();
+        let hazards = hazards.to_string();
+        let valid_pct = format!("{:.1}", 100.0 * valid as f64 / 20.0);
+        assert_eq!(
+            (row[0], row[1], row[2], row[3], row[8]),
+            (*profile, "1", "20", hazards.as_str(), valid_pct.as_str()),
+            "{table}"
+        );
+    }
+    // the campaign report: the profiles near the top, the plot of error against claimed sigma
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let at = |s: &str| {
+        html.find(s)
+            .unwrap_or_else(|| panic!("`{s}` not in the campaign report"))
+    };
+    assert!(at("id=\"profiles\"") < at("Runs, worst first"));
+    assert!(at("<th>hazardous</th>") < at("<th>e_q mean</th>"));
+    for (_, profile) in runs {
+        assert!(
+            html.contains(&format!(
+                "<td class=\"l\">{profile}</td><td>1</td><td>20</td>"
+            )),
+            "{profile}"
+        );
+    }
+    assert!(html.contains("id=\"error-vs-sigma\"><svg") && html.contains("y = 3x"));
+    assert!(!html.contains("<script") && !html.contains("<link"));
+}
