@@ -651,7 +651,9 @@ fn variation_profiles_are_listed_and_bad_ones_refused_by_file_key_and_value() {
         &["--variation", "add up to 0.7"],
     );
     assert!(!ds.exists());
+}
 
+#[test]
 fn hil_variation_is_refused_with_a_recording_a_campaign_or_an_unknown_name() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");

@@ -481,13 +481,13 @@ impl Profile {
         let far = found
             .iter()
             .find(|(i, _)| KEYS[**i].name == "depth.planes_far_m");
-        if let (Some((_, n)), Some((_, f))) = (near, far) {
-            if n[1] >= f[0] {
-                return Err(bad(
-                    "depth.planes_near_m",
-                    format!("{n:?} must lie below depth.planes_far_m {f:?}"),
-                ));
-            }
+        if let (Some((_, n)), Some((_, f))) = (near, far)
+            && n[1] >= f[0]
+        {
+            return Err(bad(
+                "depth.planes_near_m",
+                format!("{n:?} must lie below depth.planes_far_m {f:?}"),
+            ));
         }
         Ok(Self {
             name,
