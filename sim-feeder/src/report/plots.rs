@@ -517,9 +517,10 @@ pub(super) fn error_vs_sigma(profiles: &[(&str, &[FrameRecord])]) -> Svg {
                 .legend(move |(x, y)| Circle::new((x + 8, y), 3, colour.filled()));
             }
             if k == 0 {
+                // lower right: below y = x, where a calibrated covariance puts few frames
                 c.configure_series_labels()
                     .label_font(LABEL)
-                    .position(SeriesLabelPosition::UpperLeft)
+                    .position(SeriesLabelPosition::LowerRight)
                     .background_style(WHITE.mix(0.8))
                     .border_style(BLACK)
                     .draw()
