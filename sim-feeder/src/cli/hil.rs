@@ -58,6 +58,10 @@ struct CriteriaArgs {
     /// pose has a finite, positive-definite covariance).
     #[arg(long)]
     max_nees_mean: Option<f64>,
+    /// Fail when more poses than this are hazardous (published VALID while e_q > 5°,
+    /// e_t > 0.05 or the diagonal NEES > 22.5); 0 is what a guidance filter needs.
+    #[arg(long)]
+    max_hazardous_frames: Option<u64>,
     /// Criteria file (TOML with the same keys); flags override it.
     #[arg(long)]
     criteria: Option<PathBuf>,
@@ -77,6 +81,7 @@ impl CriteriaArgs {
             max_deadline_misses: self.max_deadline_misses,
             min_refined_fraction: self.min_refined_fraction,
             max_nees_mean: self.max_nees_mean,
+            max_hazardous_frames: self.max_hazardous_frames,
         }
     }
 }

@@ -34,6 +34,9 @@ pub struct Criteria {
     /// Largest mean NEES of the covariance (6 dof: 6 when calibrated; undefined without a valid
     /// pose with a finite, positive-definite covariance).
     pub max_nees_mean: Option<f64>,
+    /// Largest number of hazardous poses (published VALID while e_q > 5°, e_t > 0.05 or the
+    /// diagonal NEES > 22.5: [`crate::score::is_hazardous`]); 0 is what a guidance filter needs.
+    pub max_hazardous_frames: Option<u64>,
 }
 
 /// One criterion and how the run did against it.
@@ -71,7 +74,7 @@ impl CriterionResult {
                     format!("min_valid_poses 0 < {} (no valid pose)", self.limit)
                 } else if matches!(
                     self.name.as_str(),
-                    "min_valid_poses" | "max_deadline_misses"
+                    "min_valid_poses" | "max_deadline_misses" | "max_hazardous_frames"
                 ) {
                     format!("{} {} {op} {}", self.name, self.value, self.limit)
                 } else {
@@ -103,6 +106,7 @@ impl Criteria {
             max_deadline_misses: other.max_deadline_misses.or(self.max_deadline_misses),
             min_refined_fraction: other.min_refined_fraction.or(self.min_refined_fraction),
             max_nees_mean: other.max_nees_mean.or(self.max_nees_mean),
+            max_hazardous_frames: other.max_hazardous_frames.or(self.max_hazardous_frames),
         }
     }
 
@@ -143,6 +147,11 @@ impl Criteria {
             "max_deadline_misses",
             self.max_deadline_misses.map(|v| v as f64),
             m.deadline_misses as f64,
+        );
+        max(
+            "max_hazardous_frames",
+            self.max_hazardous_frames.map(|v| v as f64),
+            m.hazardous_frames as f64,
         );
         if let Some(limit) = self.min_valid_fraction {
             out.push(CriterionResult {
@@ -193,6 +202,25 @@ mod tests {
 
     fn result<'a>(r: &'a [CriterionResult], name: &str) -> &'a CriterionResult {
         r.iter().find(|c| c.name == name).unwrap()
+    }
+
+    #[test]
+    fn the_hazard_criterion_counts_hazardous_frames_and_reads_from_toml() {
+        let c: Criteria = toml::from_str("max_hazardous_frames = 0\n").unwrap();
+        let mut m = score(&[], SpeedPlus::default(), RANGE_BIN_M);
+        m.valid_frames = 10;
+        let held = c.evaluate(&m);
+        assert!(result(&held, "max_hazardous_frames").pass);
+        m.hazardous_frames = 3;
+        let r = c.evaluate(&m);
+        let h = result(&r, "max_hazardous_frames");
+        assert!(!h.pass);
+        assert_eq!(h.failure(), "max_hazardous_frames 3 > 0");
+        let flags = Criteria {
+            max_hazardous_frames: Some(5),
+            ..Criteria::default()
+        };
+        assert_eq!(c.overridden_by(&flags).max_hazardous_frames, Some(5));
     }
 
     #[test]
