@@ -450,38 +450,7 @@ impl Renderer {
     }
 
     fn blur(&mut self, sigma: f32) {
-        let radius = (3.0 * sigma).ceil() as i64;
-        let weights: Vec<f32> = (-radius..=radius)
-            .map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp())
-            .collect();
-        let norm: f32 = weights.iter().sum();
-        let (w, h) = (self.camera.rgb.width as i64, self.camera.rgb.height as i64);
-        // horizontal into scratch, vertical back into linear; edges clamp
-        for pass in 0..2 {
-            let (src, dst) = if pass == 0 {
-                (&self.linear, &mut self.scratch)
-            } else {
-                (&self.scratch, &mut self.linear)
-            };
-            for y in 0..h {
-                for x in 0..w {
-                    let mut acc = [0.0f32; 3];
-                    for (i, wt) in weights.iter().enumerate() {
-                        let o = i as i64 - radius;
-                        let (sx, sy) = if pass == 0 {
-                            ((x + o).clamp(0, w - 1), y)
-                        } else {
-                            (x, (y + o).clamp(0, h - 1))
-                        };
-                        let s = src[(sy * w + sx) as usize];
-                        for c in 0..3 {
-                            acc[c] += wt * s[c];
-                        }
-                    }
-                    dst[(y * w + x) as usize] = acc.map(|a| a / norm);
-                }
-            }
-        }
+        effects::gaussian(&mut self.linear, &mut self.scratch, &self.camera.rgb, sigma);
     }
 
     fn expose(&self, sensor: &SensorModel, frame_seed: u64, rgb: &mut [u8]) {
@@ -503,11 +472,29 @@ impl Renderer {
         }
     }
 
+    /// The chance that the light field matches at RGB pixel (u, v): a smooth step of the local
+    /// relative contrast (3 × 3, edges clamped) between the model's low and high thresholds.
+    fn depth_keep(&self, model: &DepthModel, u: i64, v: i64) -> f32 {
+        let (w, h) = (self.camera.rgb.width as i64, self.camera.rgb.height as i64);
+        let (mut lo, mut hi) = (f32::MAX, f32::MIN);
+        for dv in -1..=1 {
+            for du in -1..=1 {
+                let l = self.luminance
+                    [((v + dv).clamp(0, h - 1) * w + (u + du).clamp(0, w - 1)) as usize];
+                lo = lo.min(l);
+                hi = hi.max(l);
+            }
+        }
+        let contrast = (hi - lo) / (hi + lo + 0.02);
+        let keep = ((contrast - model.contrast_low) / (model.contrast_high - model.contrast_low))
+            .clamp(0.0, 1.0);
+        keep * keep * (3.0 - 2.0 * keep)
+    }
+
     fn range(&self, model: &DepthModel, frame_seed: u64, depth: &mut [f32]) {
         let kd = self.camera.depth;
         let k = self.camera.rgb;
         let (wd, hd) = (kd.width as usize, kd.height as usize);
-        let (w, h) = (k.width as i64, k.height as i64);
         let sx = (k.width.max(2) - 1) as f64 / (kd.width.max(2) - 1) as f64;
         let sy = (k.height.max(2) - 1) as f64 / (kd.height.max(2) - 1) as f64;
         let hole_seed = derive_seed(frame_seed, 2);
@@ -524,20 +511,7 @@ impl Renderer {
                     (i as f64 * sx).round() as i64,
                     (j as f64 * sy).round() as i64,
                 );
-                let (mut lo, mut hi) = (f32::MAX, f32::MIN);
-                for dv in -1..=1 {
-                    for du in -1..=1 {
-                        let l = self.luminance
-                            [((v + dv).clamp(0, h - 1) * w + (u + du).clamp(0, w - 1)) as usize];
-                        lo = lo.min(l);
-                        hi = hi.max(l);
-                    }
-                }
-                let contrast = (hi - lo) / (hi + lo + 0.02);
-                let keep = ((contrast - model.contrast_low)
-                    / (model.contrast_high - model.contrast_low))
-                    .clamp(0.0, 1.0);
-                let keep = keep * keep * (3.0 - 2.0 * keep);
+                let keep = self.depth_keep(model, u, v);
                 let salt = (idx as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
                 if model.holes && unit_f32(mix64(hole_seed ^ salt)) >= keep {
                     depth[idx] = nav_msgs::NAV_DEPTH_INVALID;
@@ -565,7 +539,6 @@ impl Renderer {
         let kd = self.camera.depth;
         let k = self.camera.rgb;
         let (wd, hd) = (kd.width as usize, kd.height as usize);
-        let (w, h) = (k.width as i64, k.height as i64);
         let sx = (k.width.max(2) - 1) as f64 / (kd.width.max(2) - 1) as f64;
         let sy = (k.height.max(2) - 1) as f64 / (kd.height.max(2) - 1) as f64;
         let hole_seed = derive_seed(frame_seed, 2);
@@ -590,20 +563,7 @@ impl Renderer {
                     (i as f64 * sx).round() as i64,
                     (j as f64 * sy).round() as i64,
                 );
-                let (mut lo, mut hi) = (f32::MAX, f32::MIN);
-                for dv in -1..=1 {
-                    for du in -1..=1 {
-                        let l = self.luminance
-                            [((v + dv).clamp(0, h - 1) * w + (u + du).clamp(0, w - 1)) as usize];
-                        lo = lo.min(l);
-                        hi = hi.max(l);
-                    }
-                }
-                let contrast = (hi - lo) / (hi + lo + 0.02);
-                let keep = ((contrast - model.contrast_low)
-                    / (model.contrast_high - model.contrast_low))
-                    .clamp(0.0, 1.0);
-                let keep = keep * keep * (3.0 - 2.0 * keep);
+                let keep = self.depth_keep(model, u, v);
                 let mut d = flying.unwrap_or(z_true);
                 if model.holes && unit_f32(mix64(hole_seed ^ salt)) >= keep {
                     match fx.spurious_value(z_true, mix64(spurious_seed ^ salt)) {

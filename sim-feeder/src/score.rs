@@ -141,6 +141,34 @@ pub struct FrameRecord {
     pub covariance: [[f64; 6]; 6],
 }
 
+/// A valid frame for tests: the truth at 2 m on the boresight turned `e_q_deg` about z, the
+/// estimate at identity `dz` m farther, σ² `var_r` rad² and `var_t` m² on every axis, refined on
+/// even seqs.
+#[cfg(test)]
+pub(crate) fn test_frame(seq: u64, e_q_deg: f64, dz: f64, var_r: f64, var_t: f64) -> FrameRecord {
+    let q = UnitQuaternion::from_scaled_axis(Vector3::z() * e_q_deg.to_radians());
+    let c = q.coords;
+    let mut covariance = [[0.0; 6]; 6];
+    for (k, row) in covariance.iter_mut().enumerate() {
+        row[k] = if k < 3 { var_r } else { var_t };
+    }
+    FrameRecord {
+        seq,
+        t_ns: seq * 100_000_000,
+        mode: 1,
+        valid: true,
+        est_t: [0.0, 0.0, 2.0 + dz],
+        est_q: [1.0, 0.0, 0.0, 0.0],
+        true_t: [0.0, 0.0, 2.0],
+        true_q: [c[3], c[0], c[1], c[2]],
+        latency_us: 1000,
+        rejected: false,
+        recomputes: 0,
+        refined: seq.is_multiple_of(2),
+        covariance,
+    }
+}
+
 /// Which part of the covariance the NEES used.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]

@@ -232,19 +232,9 @@ fn name_ref<'a>(runs: &'a [String], name: &str) -> &'a str {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::score::{SpeedPlus, score};
 
     fn outcome(name: &str, variation: Option<&str>) -> HilOutcome {
-        HilOutcome {
-            name: name.into(),
-            variation: variation.map(Into::into),
-            metrics: score(&[], SpeedPlus::default(), 0.2),
-            criteria: vec![],
-            pass: true,
-            error: None,
-            interrupted: false,
-            out: PathBuf::from("/elsewhere").join(name),
-        }
+        crate::hil::test_outcome(name, variation, &PathBuf::from("/elsewhere").join(name))
     }
 
     fn record(shard: usize, outcomes: Vec<HilOutcome>) -> CampaignRecord {

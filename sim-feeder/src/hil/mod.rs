@@ -154,3 +154,22 @@ pub struct HilOutcome {
     /// Output folder.
     pub out: PathBuf,
 }
+
+/// A passing outcome without frames, for tests.
+#[cfg(test)]
+pub(crate) fn test_outcome(
+    name: &str,
+    variation: Option<&str>,
+    out: &std::path::Path,
+) -> HilOutcome {
+    HilOutcome {
+        name: name.into(),
+        variation: variation.map(Into::into),
+        metrics: crate::score::score(&[], SpeedPlus::default(), 0.2),
+        criteria: vec![],
+        pass: true,
+        error: None,
+        interrupted: false,
+        out: out.to_owned(),
+    }
+}

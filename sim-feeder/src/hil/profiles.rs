@@ -235,45 +235,11 @@ fn opt(v: Option<f64>, prec: usize) -> String {
 mod tests {
     use super::*;
     use crate::score::{is_hazardous, write_poses_csv};
-    use nalgebra::{UnitQuaternion, Vector3};
 
-    /// A valid frame at 2 m, `e_q_deg` about z and `dz` m off along z, with σ² `var_r` rad²
-    /// and `var_t` m² on every axis.
-    fn frame(seq: u64, e_q_deg: f64, dz: f64, var_r: f64, var_t: f64) -> FrameRecord {
-        let q = UnitQuaternion::from_scaled_axis(Vector3::z() * e_q_deg.to_radians());
-        let c = q.coords;
-        let mut covariance = [[0.0; 6]; 6];
-        for (k, row) in covariance.iter_mut().enumerate() {
-            row[k] = if k < 3 { var_r } else { var_t };
-        }
-        FrameRecord {
-            seq,
-            t_ns: seq * 100_000_000,
-            mode: 1,
-            valid: true,
-            est_t: [0.0, 0.0, 2.0 + dz],
-            est_q: [1.0, 0.0, 0.0, 0.0],
-            true_t: [0.0, 0.0, 2.0],
-            true_q: [c[3], c[0], c[1], c[2]],
-            latency_us: 1000,
-            rejected: false,
-            recomputes: 0,
-            refined: seq.is_multiple_of(2),
-            covariance,
-        }
-    }
+    use crate::score::test_frame as frame;
 
     fn outcome(name: &str, variation: Option<&str>, out: &Path) -> HilOutcome {
-        HilOutcome {
-            name: name.into(),
-            variation: variation.map(Into::into),
-            metrics: score(&[], SpeedPlus::default(), 0.2),
-            criteria: vec![],
-            pass: true,
-            error: None,
-            interrupted: false,
-            out: out.to_owned(),
-        }
+        crate::hil::test_outcome(name, variation, out)
     }
 
     #[test]

@@ -334,27 +334,7 @@ mod tests {
     fn a_campaign_with_profiles_shows_their_table_and_plot_before_the_runs() {
         use crate::score::{FrameRecord, RANGE_BIN_M, SpeedPlus, score, write_poses_csv};
         let dir = tempfile::tempdir().unwrap();
-        let rec = |seq: u64, dz: f64| {
-            let mut covariance = [[0.0; 6]; 6];
-            for (k, c) in covariance.iter_mut().enumerate() {
-                c[k] = 1e-4;
-            }
-            FrameRecord {
-                seq,
-                t_ns: seq * 100_000_000,
-                mode: 1,
-                valid: true,
-                est_t: [0.0, 0.0, 2.0 + dz],
-                est_q: [1.0, 0.0, 0.0, 0.0],
-                true_t: [0.0, 0.0, 2.0],
-                true_q: [1.0, 0.0, 0.0, 0.0],
-                latency_us: 900,
-                rejected: false,
-                recomputes: 0,
-                refined: true,
-                covariance,
-            }
-        };
+        let rec = |seq: u64, dz: f64| crate::score::test_frame(seq, 0.0, dz, 1e-4, 1e-4);
         let mut outcomes = Vec::new();
         for (name, profile, dz) in [
             ("tumble-201-nominal", "nominal", 0.001),
