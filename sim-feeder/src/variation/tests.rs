@@ -168,3 +168,173 @@ fn distortion_inverts_within_a_thousandth_of_a_pixel() {
     }
     assert!(Distortion::of(&Profile::nominal().sample(0)).is_none());
 }
+
+fn sample(text: &str) -> Sample {
+    Profile::parse(text, "t", "built-in").unwrap().sample(9)
+}
+
+fn small_camera() -> crate::camera::Intrinsics {
+    crate::camera::Intrinsics {
+        width: 41,
+        height: 31,
+        fx: 100.0,
+        fy: 100.0,
+        cx: 20.0,
+        cy: 15.0,
+    }
+}
+
+#[test]
+fn vignetting_darkens_the_corners_by_its_amount_and_leaves_the_centre() {
+    let k = small_camera();
+    let mut img = vec![[0.5f32; 3]; k.pixels()];
+    effects::vignette(&mut img, &k, 0.3);
+    assert_eq!(img[15 * 41 + 20], [0.5; 3]);
+    assert!((img[0][0] - 0.35).abs() < 1e-6, "{:?}", img[0]);
+    assert!(img[15 * 41][0] > img[0][0] && img[15 * 41][0] < 0.5);
+}
+
+#[test]
+fn bloom_spreads_the_light_above_full_scale_and_keeps_the_energy() {
+    let k = small_camera();
+    let mut img = vec![[0.1f32; 3]; k.pixels()];
+    img[15 * 41 + 20] = [20.0; 3];
+    let before: f32 = img.iter().map(|c| c[0]).sum();
+    let mut scratch = vec![[0.0f32; 3]; k.pixels()];
+    effects::bloom(&mut img, &mut scratch, &k, 0.5, 2.0);
+    let after: f32 = img.iter().map(|c| c[0]).sum();
+    assert!((after - before).abs() < 1e-3 * before, "{before} → {after}");
+    assert!(img[15 * 41 + 20][0] < 20.0 && img[15 * 41 + 20][0] > 1.0);
+    assert!(img[15 * 41 + 22][0] > 0.2, "the neighbourhood glows");
+    // nothing above full scale: nothing changes
+    let mut flat = vec![[0.7f32; 3]; k.pixels()];
+    effects::bloom(&mut flat, &mut scratch, &k, 0.5, 2.0);
+    assert!(flat.iter().all(|c| *c == [0.7; 3]));
+}
+
+#[test]
+fn motion_blur_smears_along_the_image_motion_over_the_exposure() {
+    let k = small_camera();
+    let mut img = vec![[0.0f32; 3]; k.pixels()];
+    img[15 * 41 + 20] = [1.0; 3];
+    let mut out = vec![[0.0f32; 3]; k.pixels()];
+    // 0.5 m/s across at 5 m over 0.1 s: 1 cm, 1 px per cm at f = 100 → about 1 px; make it 8 px
+    let m = effects::FrameMotion {
+        position: nalgebra::Vector3::new(0.0, 0.0, 1.0),
+        velocity: nalgebra::Vector3::new(0.8, 0.0, 0.0),
+    };
+    assert!(effects::motion_blur(&img, &mut out, &k, &m, 0.1));
+    let row: Vec<f32> = (0..41).map(|u| out[15 * 41 + u][0]).collect();
+    let lit = row.iter().filter(|&&v| v > 1e-4).count();
+    assert!((7..=11).contains(&lit), "{lit} pixels lit: {row:?}");
+    assert!(out[14 * 41 + 20][0] < 1e-6, "nothing across the motion");
+    let total: f32 = out.iter().map(|c| c[0]).sum();
+    assert!((total - 1.0).abs() < 0.05, "{total}");
+    // standing still: no blur
+    let still = effects::FrameMotion {
+        velocity: nalgebra::Vector3::zeros(),
+        ..m
+    };
+    assert!(!effects::motion_blur(&img, &mut out, &k, &still, 0.1));
+}
+
+#[test]
+fn stray_light_comes_from_the_side_of_the_sun_and_only_from_a_sun_in_front() {
+    let k = small_camera();
+    let mut img = vec![[0.0f32; 3]; k.pixels()];
+    // 15° to the right of the boresight, just outside this camera's 23° field
+    let sun = nalgebra::Vector3::new(15f64.to_radians().sin(), 0.0, 15f64.to_radians().cos());
+    effects::flare(&mut img, &k, &sun, 0.2);
+    let (left, right) = (img[15 * 41][0], img[15 * 41 + 40][0]);
+    assert!(
+        right > left && right > 0.1 && right <= 0.2 + 1e-6,
+        "{left} {right}"
+    );
+    let mut dark = vec![[0.0f32; 3]; k.pixels()];
+    effects::flare(&mut dark, &k, &-sun, 0.2);
+    assert!(
+        dark.iter().all(|c| *c == [0.0; 3]),
+        "a sun behind the camera"
+    );
+}
+
+#[test]
+fn depth_errors_bias_scale_and_quantise_to_virtual_depth_planes() {
+    let fx = effects::DepthEffects::of(&sample(
+        "[depth]\nplanes = 10\nplanes_near_m = 1\nplanes_far_m = 4\nbias_per_m2 = 0.01\n",
+    ))
+    .unwrap();
+    // 1/z in steps of (1 - 1/4) / 10 = 0.075 from 0.25
+    for z in [1.1f32, 2.0, 2.7, 3.9] {
+        let d = fx.finish(z, z);
+        let q = (1.0 / d - 0.25) / 0.075;
+        assert!((q - q.round()).abs() < 1e-3, "{z} → {d}");
+        assert!((d - (z + 0.01 * z * z)).abs() < 0.075 * d * d, "{z} → {d}");
+    }
+    assert_eq!(
+        fx.finish(9.0, 9.0),
+        4.0,
+        "beyond the far plane: the far plane"
+    );
+    assert_eq!(
+        fx.finish(0.2, 0.2),
+        1.0,
+        "nearer than the near plane: the near plane"
+    );
+    let scale = effects::DepthEffects::of(&sample("[calibration]\ndepth_scale = 0.02\n")).unwrap();
+    assert!((scale.finish(2.0, 2.0) - 2.04).abs() < 1e-6);
+}
+
+#[test]
+fn the_true_camera_has_the_drawn_focal_and_principal_point_errors() {
+    let k = small_camera();
+    let s = sample("[calibration]\nfocal_error = 0.02\nprincipal_point_px = [-3, 3]\n");
+    let t = effects::true_intrinsics(&s, &k, &k);
+    assert!((t.fx - 102.0).abs() < 1e-9 && (t.fy - 102.0).abs() < 1e-9);
+    let [dx, dy, _] = s.axes("calibration.principal_point_px").unwrap();
+    assert!((t.cx - 20.0 - dx).abs() < 1e-9 && (t.cy - 15.0 - dy).abs() < 1e-9);
+    assert!(dx.abs() <= 3.0 && dy.abs() <= 3.0 && dx != dy);
+    assert_eq!(
+        effects::true_intrinsics(&Profile::nominal().sample(1), &k, &k),
+        k
+    );
+}
+
+#[test]
+fn the_target_gains_an_appendage_loses_a_part_or_has_one_moved() {
+    let base = crate::target::mockup();
+    let (m, done) = target::varied_mesh(
+        &base,
+        &sample("[target]\nappendage = 1\nappendage_length = 2\n"),
+    )
+    .unwrap();
+    assert!(
+        m.triangles.len() == base.triangles.len() + 24,
+        "a boom and a panel, 12 each"
+    );
+    assert!(done.iter().any(|(k, _)| k == "appendage"));
+    let reach = |m: &crate::mesh::Mesh| {
+        m.triangles
+            .iter()
+            .flat_map(|t| t.p.iter())
+            .map(|p| p.x.abs().max(p.y.abs()))
+            .fold(0.0, f64::max)
+    };
+    assert!(reach(&m) > reach(&base) * 1.5, "it reaches out");
+    let (m, done) = target::varied_mesh(&base, &sample("[target]\nmissing_part = 1\n")).unwrap();
+    assert!(m.triangles.len() < base.triangles.len() && done[0].0 == "missing_part");
+    let (m, done) = target::varied_mesh(
+        &base,
+        &sample("[target]\nmoved_part = 1\nmoved_part_m = 0.01\n"),
+    )
+    .unwrap();
+    assert_eq!(m.triangles.len(), base.triangles.len());
+    let moved = m
+        .triangles
+        .iter()
+        .zip(&base.triangles)
+        .filter(|(a, b)| (a.p[0] - b.p[0]).norm() > 0.0099)
+        .count();
+    assert!(moved > 0 && done[0].0 == "moved_part", "{moved}");
+    assert!(target::varied_mesh(&base, &Profile::nominal().sample(1)).is_none());
+}
