@@ -283,18 +283,7 @@ fn sequence_jobs(spec: &DatasetSpec, env: &Envelope, root: &Path, j: usize) -> V
             frame_index: k as u64,
             scenario: kind.name(),
             variation: variation.clone(),
-            motion: {
-                let (a, b) = (k.saturating_sub(1), (k + 1).min(samples.len() - 1));
-                let dt = samples[b].t_s - samples[a].t_s;
-                FrameMotion {
-                    position: smp.pose.translation,
-                    velocity: if dt > 0.0 {
-                        (samples[b].pose.translation - samples[a].pose.translation) / dt
-                    } else {
-                        Vector3::zeros()
-                    },
-                }
-            },
+            motion: FrameMotion::at(samples, k),
         })
         .collect()
 }
@@ -363,7 +352,6 @@ struct Rendered {
 fn render_job(
     renderer: &mut Renderer,
     base: &Scene,
-    env: &Envelope,
     job: &Job,
     rgb: &mut [u8],
     depth: &mut [f32],
@@ -374,7 +362,7 @@ fn render_job(
     scene.seed = job.seed;
     let sample = job.variation.sample(job.seed);
     // what the draws did to the target follows from the frame's seed; the labels name the profile
-    let _ = apply_to_scene(&mut scene, &sample, env.sun_min_off_boresight_deg);
+    let _ = apply_to_scene(&mut scene, &sample);
     renderer.render_moving(
         &scene,
         &job.pose,
@@ -576,13 +564,13 @@ pub fn write_dataset(
         let receivers: Vec<_> = (0..threads)
             .map(|w| {
                 let (tx, rx) = sync_channel::<Result<Rendered, DatasetError>>(4);
-                let (all, base, env) = (&all, &base, &env);
+                let (all, base) = (&all, &base);
                 scope.spawn(move || {
                     let mut renderer = Renderer::new(base.camera);
                     let mut rgb = vec![0u8; base.camera.rgb.pixels() * 3];
                     let mut depth = vec![0f32; base.camera.depth.pixels()];
                     for (_, job) in all.iter().skip(w).step_by(threads) {
-                        let r = render_job(&mut renderer, base, env, job, &mut rgb, &mut depth);
+                        let r = render_job(&mut renderer, base, job, &mut rgb, &mut depth);
                         let failed = r.is_err();
                         if tx.send(r).is_err() || failed {
                             return;

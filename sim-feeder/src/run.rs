@@ -402,13 +402,7 @@ impl RenderRun {
             .clone()
             .unwrap_or_else(crate::variation::Profile::nominal);
         let sample = profile.sample(poses.seed);
-        let sun_off = opts
-            .envelope
-            .as_ref()
-            .map_or(Envelope::default().sun_min_off_boresight_deg, |(e, _)| {
-                e.sun_min_off_boresight_deg
-            });
-        let drawn = crate::variation::effects::apply_to_scene(&mut scene, &sample, sun_off);
+        let drawn = crate::variation::effects::apply_to_scene(&mut scene, &sample);
         info.extra.extend(profile.metadata(&sample));
         info.extra.extend(drawn);
         if !sample.is_nominal() {
@@ -444,18 +438,7 @@ impl RenderRun {
     /// at the ends), when the variation blurs with it.
     fn motion(&self, index: usize) -> Option<FrameMotion> {
         self.scene.variation.get("optics.exposure_ms")?;
-        let s = &self.trajectory.samples;
-        let (a, b) = (index.saturating_sub(1), (index + 1).min(s.len() - 1));
-        let dt = s[b].t_s - s[a].t_s;
-        let velocity = if dt > 0.0 {
-            (s[b].pose.translation - s[a].pose.translation) / dt
-        } else {
-            Vector3::zeros()
-        };
-        Some(FrameMotion {
-            position: s[index].pose.translation,
-            velocity,
-        })
+        Some(FrameMotion::at(&self.trajectory.samples, index))
     }
 
     /// Renders every frame into a recording at `path`, on `threads` threads.

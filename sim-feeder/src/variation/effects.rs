@@ -27,17 +27,12 @@ pub(crate) mod stream {
 /// Applies the scene-level effects: light, sensor, depth noise and the target. Returns what
 /// the draws did beyond the sample's values (the target's parts), as metadata keys
 /// `variation.drawn.NAME`.
-pub(crate) fn apply_to_scene(
-    scene: &mut Scene,
-    s: &Sample,
-    sun_min_off_boresight_deg: f64,
-) -> Vec<(String, String)> {
+pub(crate) fn apply_to_scene(scene: &mut Scene, s: &Sample) -> Vec<(String, String)> {
     if s.is_nominal() {
         return Vec::new();
     }
     if let Some(phase) = s.get("light.sun_phase_deg") {
-        scene.lighting.sun_dir =
-            sun_at_phase(s, phase, &scene.background, sun_min_off_boresight_deg);
+        scene.lighting.sun_dir = sun_at_phase(s, phase, &scene.background);
     }
     if let Some(a) = s.get("light.ambient") {
         scene.lighting.ambient = a as f32;
@@ -68,14 +63,10 @@ pub(crate) fn apply_to_scene(
 
 /// A sun at phase angle `phase_deg` (between the sun and the camera, seen from the target on
 /// the boresight) and a seeded azimuth about the line of sight; with the Earth behind, over its
-/// day side where one of 64 azimuths allows. `sun_min_off_boresight_deg` is not enforced: a
+/// day side where one of 64 azimuths allows. The envelope's least angle off the boresight is not
+/// kept: a
 /// harsh-light profile may put the sun nearer the field of view than the envelope does.
-fn sun_at_phase(
-    s: &Sample,
-    phase_deg: f64,
-    background: &Background,
-    _sun_min_off_boresight_deg: f64,
-) -> Vector3<f64> {
+fn sun_at_phase(s: &Sample, phase_deg: f64, background: &Background) -> Vector3<f64> {
     let mut rng = s.rng(stream::SUN);
     let phase = phase_deg.to_radians();
     let mut first = None;
@@ -128,6 +119,23 @@ pub struct FrameMotion {
     pub position: Vector3<f64>,
     /// Its velocity, camera frame, m/s.
     pub velocity: Vector3<f64>,
+}
+
+impl FrameMotion {
+    /// The motion at sample `index` of a trajectory: its position, and the velocity by central
+    /// difference (one-sided at the ends; zero over no time).
+    pub(crate) fn at(samples: &[crate::trajectory::TrajectorySample], index: usize) -> Self {
+        let (a, b) = (index.saturating_sub(1), (index + 1).min(samples.len() - 1));
+        let dt = samples[b].t_s - samples[a].t_s;
+        Self {
+            position: samples[index].pose.translation,
+            velocity: if dt > 0.0 {
+                (samples[b].pose.translation - samples[a].pose.translation) / dt
+            } else {
+                Vector3::zeros()
+            },
+        }
+    }
 }
 
 /// Brown-Conrady distortion of normalised coordinates, when the sample has any.
