@@ -757,4 +757,15 @@ fn a_slice_of_the_robustness_campaign_has_a_row_per_profile_with_its_hazards() {
     }
     assert!(html.contains("id=\"error-vs-sigma\"><svg") && html.contains("y = 3x"));
     assert!(!html.contains("<script") && !html.contains("<link"));
+    // a run's own report says which profile rendered it and what its seed drew
+    let run_html =
+        std::fs::read_to_string(out.join("tumble-202-harsh-light").join("report.html")).unwrap();
+    assert!(
+        run_html.contains("variation profile harsh-light (built-in): ")
+            && run_html.contains("light.sun_phase_deg "),
+        "no variation note in the run's report"
+    );
+    let nominal_html =
+        std::fs::read_to_string(out.join("approach-201-nominal").join("report.html")).unwrap();
+    assert!(!nominal_html.contains("variation profile"));
 }

@@ -526,6 +526,20 @@ fn notes(
         i.seed,
         i.background,
     )];
+    // the variation profile it was rendered through, and what its seed drew (a recording from
+    // before the profiles, or a nominal one, says nothing)
+    if let Some(v) = i.extra.get("variation").filter(|v| *v != "nominal") {
+        let drawn: Vec<String> = i
+            .extra
+            .iter()
+            .filter_map(|(k, x)| Some(format!("{} {x}", k.strip_prefix("variation.")?)))
+            .collect();
+        notes.push(format!(
+            "variation profile {v} ({}): {}",
+            i.extra.get("variation_source").map_or("?", String::as_str),
+            drawn.join(", ")
+        ));
+    }
     if let Some(sum) = summary {
         notes.push(format!(
             "lockstep replay: {} frames in {:.2} s",
