@@ -26,7 +26,7 @@ use crate::pose::Pose;
 use crate::rng::{derive_seed, fast_normal, mix64, unit_f32};
 use crate::texture::pattern_gain;
 use crate::variation::Sample;
-use crate::variation::effects::{self, DepthEffects, Distortion, FrameMotion};
+use crate::variation::effects::{self, DepthEffects, Distortion, FrameMotion, SourceMaps};
 
 /// Sun and fill light.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -235,6 +235,13 @@ pub struct Renderer {
     luminance: Vec<f32>,
     earth: Vec<[f32; 3]>,
     gamma: Vec<u8>,
+    /// RGB pixels per depth pixel along x and y (the depth map covers the RGB field).
+    depth_to_rgb: (f64, f64),
+    /// A variation's lens distortion: the source maps of the RGB and depth cameras, and the
+    /// ideal depth map it is resampled from.
+    rgb_map: SourceMaps,
+    depth_map: SourceMaps,
+    ideal_depth: Vec<f32>,
 }
 
 impl Renderer {
@@ -252,6 +259,13 @@ impl Renderer {
             scratch: vec![[0.0; 3]; n],
             luminance: vec![0.0; n],
             earth: vec![[0.0; 3]; gw * gh],
+            depth_to_rgb: (
+                (camera.rgb.width.max(2) - 1) as f64 / (camera.depth.width.max(2) - 1) as f64,
+                (camera.rgb.height.max(2) - 1) as f64 / (camera.depth.height.max(2) - 1) as f64,
+            ),
+            rgb_map: SourceMaps::default(),
+            depth_map: SourceMaps::default(),
+            ideal_depth: vec![0.0; camera.depth.pixels()],
             gamma: (0..4096)
                 .map(|i| ((i as f32 / 4095.0).powf(1.0 / 2.2) * 255.0).round() as u8)
                 .collect(),
@@ -329,9 +343,9 @@ impl Renderer {
             Some(fx) => self.range_varied(&scene.depth, &fx, frame_seed, depth),
         }
         if let Some(d) = Distortion::of(v) {
-            let map = d.source_map(&self.camera.depth);
-            let ideal = depth.to_vec();
-            effects::distort_depth(&ideal, depth, &self.camera.depth, &map);
+            self.ideal_depth.copy_from_slice(depth);
+            let map = self.depth_map.get(&d, &k_depth);
+            effects::distort_depth(&self.ideal_depth, depth, &k_depth, map);
         }
     }
 
@@ -345,8 +359,8 @@ impl Renderer {
             std::mem::swap(&mut self.linear, &mut self.scratch);
         }
         if let Some(d) = Distortion::of(v) {
-            let map = d.source_map(k);
-            effects::distort_rgb(&self.linear, &mut self.scratch, k, &map);
+            let map = self.rgb_map.get(&d, k);
+            effects::distort_rgb(&self.linear, &mut self.scratch, k, map);
             std::mem::swap(&mut self.linear, &mut self.scratch);
         }
         if let Some(sigma) = v.get("optics.defocus_px").filter(|&s| s > 0.0) {
@@ -472,10 +486,17 @@ impl Renderer {
         }
     }
 
-    /// The chance that the light field matches at RGB pixel (u, v): a smooth step of the local
-    /// relative contrast (3 × 3, edges clamped) between the model's low and high thresholds.
-    fn depth_keep(&self, model: &DepthModel, u: i64, v: i64) -> f32 {
-        let (w, h) = (self.camera.rgb.width as i64, self.camera.rgb.height as i64);
+    /// The chance that the light field matches at depth pixel (i, j): a smooth step of the
+    /// local relative contrast of the RGB image there (3 × 3, edges clamped) between the model's
+    /// low and high thresholds.
+    fn depth_keep(&self, model: &DepthModel, i: usize, j: usize) -> f32 {
+        let k = self.camera.rgb;
+        let (sx, sy) = self.depth_to_rgb;
+        let (u, v) = (
+            (i as f64 * sx).round() as i64,
+            (j as f64 * sy).round() as i64,
+        );
+        let (w, h) = (k.width as i64, k.height as i64);
         let (mut lo, mut hi) = (f32::MAX, f32::MIN);
         for dv in -1..=1 {
             for du in -1..=1 {
@@ -493,10 +514,7 @@ impl Renderer {
 
     fn range(&self, model: &DepthModel, frame_seed: u64, depth: &mut [f32]) {
         let kd = self.camera.depth;
-        let k = self.camera.rgb;
         let (wd, hd) = (kd.width as usize, kd.height as usize);
-        let sx = (k.width.max(2) - 1) as f64 / (kd.width.max(2) - 1) as f64;
-        let sy = (k.height.max(2) - 1) as f64 / (kd.height.max(2) - 1) as f64;
         let hole_seed = derive_seed(frame_seed, 2);
         let noise_seed = derive_seed(frame_seed, 3);
         for j in 0..hd {
@@ -507,11 +525,7 @@ impl Renderer {
                     continue;
                 }
                 let z = self.depth_vis.z[idx] as f32;
-                let (u, v) = (
-                    (i as f64 * sx).round() as i64,
-                    (j as f64 * sy).round() as i64,
-                );
-                let keep = self.depth_keep(model, u, v);
+                let keep = self.depth_keep(model, i, j);
                 let salt = (idx as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
                 if model.holes && unit_f32(mix64(hole_seed ^ salt)) >= keep {
                     depth[idx] = nav_msgs::NAV_DEPTH_INVALID;
@@ -537,10 +551,7 @@ impl Renderer {
         depth: &mut [f32],
     ) {
         let kd = self.camera.depth;
-        let k = self.camera.rgb;
         let (wd, hd) = (kd.width as usize, kd.height as usize);
-        let sx = (k.width.max(2) - 1) as f64 / (kd.width.max(2) - 1) as f64;
-        let sy = (k.height.max(2) - 1) as f64 / (kd.height.max(2) - 1) as f64;
         let hole_seed = derive_seed(frame_seed, 2);
         let noise_seed = derive_seed(frame_seed, 3);
         let flying_seed = derive_seed(frame_seed, 4);
@@ -559,11 +570,7 @@ impl Renderer {
                     continue;
                 }
                 let z_true = z[idx] as f32;
-                let (u, v) = (
-                    (i as f64 * sx).round() as i64,
-                    (j as f64 * sy).round() as i64,
-                );
-                let keep = self.depth_keep(model, u, v);
+                let keep = self.depth_keep(model, i, j);
                 let mut d = flying.unwrap_or(z_true);
                 if model.holes && unit_f32(mix64(hole_seed ^ salt)) >= keep {
                     match fx.spurious_value(z_true, mix64(spurious_seed ^ salt)) {

@@ -658,54 +658,31 @@ fn hil_variation_is_refused_with_a_recording_a_campaign_or_an_unknown_name() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let out = out.to_str().unwrap();
-    let o = sim_feeder(&[
-        "hil",
-        "--recording",
-        "r.mcap",
-        "--variation",
-        "harsh-light",
-        "--attach",
-        "--out",
-        out,
-    ]);
+    // `hil SOURCE --variation V --attach --out OUT`
+    let hil = |source: &[&str], variation: &str| {
+        let mut args = vec!["hil"];
+        args.extend_from_slice(source);
+        args.extend(["--variation", variation, "--attach", "--out", out]);
+        sim_feeder(&args)
+    };
+    let scenario = ["--scenario", "approach", "--seed", "201"];
     refused(
-        &o,
+        &hil(&["--recording", "r.mcap"], "harsh-light"),
         &[
             "--variation harsh-light",
             "a recording is replayed as it is",
         ],
     );
-    let o = sim_feeder(&[
-        "hil",
-        "--scenario",
-        "approach",
-        "--seed",
-        "201",
-        "--variation",
-        "harsh-lite",
-        "--attach",
-        "--out",
-        out,
-    ]);
     refused(
-        &o,
+        &hil(&scenario, "harsh-lite"),
         &["--variation", "`harsh-lite`", "not a built-in profile"],
     );
     let bad = dir.path().join("dim.toml");
     std::fs::write(&bad, "[light]\nexposure_ev = 99.0\n").unwrap();
-    let o = sim_feeder(&[
-        "hil",
-        "--scenario",
-        "approach",
-        "--seed",
-        "201",
-        "--variation",
-        bad.to_str().unwrap(),
-        "--attach",
-        "--out",
-        out,
-    ]);
-    refused(&o, &["dim.toml", "light.exposure_ev", "99"]);
+    refused(
+        &hil(&scenario, bad.to_str().unwrap()),
+        &["dim.toml", "light.exposure_ev", "99"],
+    );
     // a campaign names its profiles itself; a bad one is named with the file and the run
     let c = dir.path().join("c.toml");
     std::fs::write(
@@ -714,17 +691,10 @@ fn hil_variation_is_refused_with_a_recording_a_campaign_or_an_unknown_name() {
     )
     .unwrap();
     let c = c.to_str().unwrap();
-    let o = sim_feeder(&[
-        "hil",
-        "--campaign",
-        c,
-        "--variation",
-        "optics",
-        "--attach",
-        "--out",
-        out,
-    ]);
-    refused(&o, &["--variation optics", "variations = [...]"]);
+    refused(
+        &hil(&["--campaign", c], "optics"),
+        &["--variation optics", "variations = [...]"],
+    );
     let o = sim_feeder(&["hil", "--campaign", c, "--attach", "--out", out]);
     refused(&o, &["c.toml", "run 1", "`optix`"]);
     assert!(!Path::new(out).exists(), "nothing written");

@@ -204,6 +204,25 @@ impl Distortion {
     }
 }
 
+/// A distortion's source map, kept while the distortion and camera stay the same (a run's
+/// frames share one; a dataset's frames each draw their own).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct SourceMaps {
+    key: Option<(Distortion, Intrinsics)>,
+    map: Vec<(f64, f64)>,
+}
+
+impl SourceMaps {
+    /// The map of `d` through camera `k`, made only when either changed.
+    pub(crate) fn get(&mut self, d: &Distortion, k: &Intrinsics) -> &[(f64, f64)] {
+        if self.key != Some((*d, *k)) {
+            self.map = d.source_map(k);
+            self.key = Some((*d, *k));
+        }
+        &self.map
+    }
+}
+
 /// `img` (w × h) sampled bilinearly at (x, y), edges clamped.
 fn bilinear(img: &[[f32; 3]], w: usize, h: usize, x: f64, y: f64) -> [f32; 3] {
     let x = x.clamp(0.0, (w - 1) as f64);

@@ -115,7 +115,7 @@ pub const KEYS: [KeySpec; 39] = [
         "light.bloom_radius_px",
         0.5,
         30.0,
-        "Gaussian sigma of the bloom, pixels",
+        "Gaussian sigma of the bloom, pixels (3 when not given)",
     ),
     key(
         "light.flare",
@@ -188,13 +188,13 @@ pub const KEYS: [KeySpec; 39] = [
         "depth.flying_band_px",
         1.0,
         5.0,
-        "width of the band of mixed pixels at a depth edge, depth pixels",
+        "width of the band of mixed pixels at a depth edge, depth pixels (1 when not given)",
     ),
     key(
         "depth.flying_tail_m",
         0.0,
         5.0,
-        "how far behind an edge against empty space mixed values reach, m",
+        "how far behind an edge against empty space mixed values reach, m (0.3 when not given)",
     ),
     key(
         "depth.spurious",
@@ -206,7 +206,7 @@ pub const KEYS: [KeySpec; 39] = [
         "depth.spurious_sigma_rel",
         0.0,
         1.0,
-        "relative spread of the false depths",
+        "relative spread of the false depths (0.1 when not given)",
     ),
     key(
         "depth.planes",
@@ -218,13 +218,13 @@ pub const KEYS: [KeySpec; 39] = [
         "depth.planes_near_m",
         0.05,
         1000.0,
-        "nearest virtual-depth plane, m",
+        "nearest virtual-depth plane, m (0.5 when not given)",
     ),
     key(
         "depth.planes_far_m",
         0.05,
         1000.0,
-        "farthest virtual-depth plane, m",
+        "farthest virtual-depth plane, m (10 when not given)",
     ),
     // target (model error)
     key(
@@ -237,13 +237,13 @@ pub const KEYS: [KeySpec; 39] = [
         "target.appendage_length",
         0.1,
         5.0,
-        "its length, in bounding radii of the target",
+        "its length, in bounding radii of the target (1 when not given)",
     ),
     key(
         "target.appendage_width",
         0.05,
         2.0,
-        "the panel's width, in bounding radii",
+        "the panel's width, in bounding radii (0.4 when not given)",
     ),
     key(
         "target.missing_part",
@@ -257,7 +257,12 @@ pub const KEYS: [KeySpec; 39] = [
         1.0,
         "probability that one part (all faces of one material) is moved",
     ),
-    key("target.moved_part_m", 0.0, 1.0, "how far it is moved, m"),
+    key(
+        "target.moved_part_m",
+        0.0,
+        1.0,
+        "how far it is moved, m (0.01 when not given)",
+    ),
     key(
         "target.albedo_gain",
         0.0,
