@@ -20,7 +20,7 @@ mod common;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Rotation3, Vector3};
 use nav_pipeline::config::RefineConfig;
-use nav_pipeline::refine::terms::FrameView;
+use nav_pipeline::refine::FrameView;
 use nav_pipeline::refine::{Grids, Refiner};
 use nav_pipeline::so3;
 use sim_feeder::run::{PoseSource, RenderRun, RenderSource, SceneOptions};

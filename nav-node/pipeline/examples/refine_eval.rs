@@ -28,7 +28,7 @@ use nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
 use nav_msgs::*;
 use nav_pipeline::manifest::Manifest;
 use nav_pipeline::refine::model::TargetModel;
-use nav_pipeline::refine::terms::{FrameView, TermStats};
+use nav_pipeline::refine::{FrameView, TermStats};
 use nav_pipeline::refine::{Grids, Refiner, fit_cost};
 use nav_pipeline::{Pipeline, PipelineConfig, so3};
 use nav_recording::Recording;
@@ -254,7 +254,7 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
                 println!(
                     "{}",
                     serde_json::json!({
-                        "truth_start": name, "status": at.status, "e_q_deg": eq,
+                        "truth_start": name, "status": at.outcome.wire(), "e_q_deg": eq,
                         "e_t_m": (at.t - truth.translation).norm(),
                         "cost": fit_cost(&at, rc.outlier_sigmas),
                     })
@@ -265,7 +265,7 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
             acc.refine_us.push(t.elapsed().as_secs_f64() * 1e6);
             acc.n += 1;
             // the floor is what the refinement reaches: every frame's result, gated or not
-            statuses[out.status as usize] += 1;
+            statuses[out.outcome.wire() as usize] += 1;
             let (eq, et) = errors(&out.r, &out.t, truth);
             acc.e_q.push(eq);
             acc.e_t.push(et);
@@ -276,7 +276,7 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
                 println!(
                     "{}",
                     serde_json::json!({
-                        "diag": name, "status": out.status, "e_q_deg": eq, "e_t_m": (out.t - truth.translation).norm(),
+                        "diag": name, "status": out.outcome.wire(), "e_q_deg": eq, "e_t_m": (out.t - truth.translation).norm(),
                         "iterations": out.iterations, "last_step_chi2": out.last_step_chi2, "coarse": out.coarse, "starts": out.starts, "cost": fit_cost(&out, rc.outlier_sigmas),
                         "depth": term_json(&out.depth), "edges": term_json(&out.edges),
                         // rotation errors about the camera axes, rad: at the start and at the end
@@ -285,7 +285,7 @@ fn floor(cfg: &PipelineConfig, manifest: &Manifest, all: &[Frame]) -> anyhow::Re
                     })
                 );
             }
-            if out.status == NAV_REFINE_OK {
+            if out.is_refined() {
                 acc.ok += 1;
                 acc.ok_close += usize::from(close);
                 acc.nees.push(nees(&out.r, &out.t, &out.covariance, truth));

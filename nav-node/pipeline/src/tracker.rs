@@ -67,6 +67,27 @@ pub struct Tracker {
     last_valid: Option<TimedPose>,
     velocity: Option<(Vector3<f64>, Vector3<f64>)>,
     resets: u64,
+    /// The last accepted pose was refined: a frame that follows is refined from the network's
+    /// estimate alone, not with the acquisition's hypotheses.
+    last_refined: bool,
+    /// The last refined pose with the velocity then: while tracking, a refinement that fails
+    /// from the network's estimate (or ends far from this) is tried again from it, carried to
+    /// the frame ([`Tracker::refine_starts`]).
+    refined_anchor: Option<Anchor>,
+}
+
+/// How the refinement starts on a frame's accepted estimate, by mode (DESIGN §6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefineStarts {
+    /// No refined pose to track from (not tracking, and the last accepted pose was not
+    /// refined): the acquisition's wider basin ([`crate::refine::Refiner::acquire`]), at
+    /// several times a refinement's cost. Otherwise a plain refinement, which keeps the stage's
+    /// cost bounded by one refinement's on every tracked frame.
+    pub acquire: bool,
+    /// While tracking: the last refined pose carried to the frame at the velocity it was
+    /// refined with, for a second start ([`crate::refine::Refiner::refine_from_track`]); `None`
+    /// when not tracking, or when it is older than allowed or of a stream since reset.
+    pub from_track: Option<(Rotation3<f64>, Vector3<f64>)>,
 }
 
 /// The tracker's verdict on one frame, to be published.
@@ -102,6 +123,8 @@ impl Tracker {
             last_valid: None,
             velocity: None,
             resets: 0,
+            last_refined: false,
+            refined_anchor: None,
         }
     }
 
@@ -121,6 +144,8 @@ impl Tracker {
         self.mode = Mode::Acquiring;
         self.last_seq = None;
         self.last_t_ns = None;
+        self.last_refined = false;
+        self.refined_anchor = None;
         self.forget();
     }
 
@@ -208,6 +233,39 @@ impl Tracker {
         }
     }
 
+    /// How the refinement is to start on the estimate of the frame at `t_ns` ([`RefineStarts`]):
+    /// a last refined pose carried on for at most `max_age_s`. After frames that were not
+    /// refined (a failure, or the network's estimate published) the last valid pose may be the
+    /// wrong estimate; after a refined frame this is the tracker's own prediction.
+    pub fn refine_starts(&self, t_ns: u64, max_age_s: f64) -> RefineStarts {
+        let tracking = self.mode == Mode::Tracking;
+        RefineStarts {
+            acquire: !(self.last_refined || tracking),
+            from_track: self
+                .refined_anchor
+                .filter(|_| tracking)
+                .and_then(|a| self.carry(&a, t_ns, max_age_s)),
+        }
+    }
+
+    /// [`Self::accept`] of the published pose, which was `refined` against the target model or
+    /// is the network's estimate: flagged REFINED, and kept for the next frames' second start.
+    pub fn accept_published(
+        &mut self,
+        t_ns: u64,
+        r: Rotation3<f64>,
+        t: Vector3<f64>,
+        refined: bool,
+    ) -> Outcome {
+        self.last_refined = refined;
+        let mut o = self.accept(t_ns, r, t);
+        if refined {
+            o.flags |= PoseFlags::REFINED;
+            self.refined_anchor = self.anchor();
+        }
+        o
+    }
+
     /// The last valid pose carried to `t_ns` by the constant-velocity model (what coasting
     /// would publish); `None` before a valid pose.
     pub fn predict(&self, t_ns: u64) -> Option<(Rotation3<f64>, Vector3<f64>)> {
@@ -285,165 +343,5 @@ impl Tracker {
         }
     }
 }
-
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn cfg() -> (TrackerConfig, GateConfig) {
-        (
-            TrackerConfig {
-                acquire_frames: 2,
-                max_consecutive_rejects: 3,
-                max_gap_ms: 500.0,
-                max_recomputes: 1,
-            },
-            GateConfig {
-                tau_orth: 0.05,
-                tau_det: 0.05,
-                motion_gate: true,
-                max_rate_deg_s: 30.0,
-                max_speed_m_s: 0.5,
-                motion_margin_deg: 5.0,
-                motion_margin_m: 0.05,
-            },
-        )
-    }
-
-    const MS: u64 = 1_000_000;
-
-    #[test]
-    fn acquiring_tracking_coasting_lost_and_back() {
-        let (c, g) = cfg();
-        let mut tr = Tracker::new(c, g);
-        let r0 = Rotation3::identity();
-        let t0 = Vector3::new(0.0, 0.0, 2.0);
-        assert_eq!(tr.check_sequence(0, 0), Sequence::Ok);
-        assert_eq!(tr.accept(0, r0, t0).mode, Mode::Acquiring);
-        assert_eq!(tr.check_sequence(1, 100 * MS), Sequence::Ok);
-        let r1 = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.01);
-        let o = tr.accept(100 * MS, r1, t0 + Vector3::new(0.0, 0.0, -0.01));
-        assert_eq!(
-            (o.mode, o.flags),
-            (Mode::Tracking, PoseFlags::VALID | PoseFlags::CONVERGED)
-        );
-        // coasting propagates at constant velocity, flagged invalid, with its age
-        let c1 = tr.reject(200 * MS);
-        assert_eq!(
-            (c1.mode, c1.flags, c1.age_ns, c1.consecutive_rejects),
-            (Mode::Coasting, PoseFlags::COASTED, 100 * MS, 1)
-        );
-        assert!((c1.t.z - 1.98).abs() < 1e-9);
-        assert!((so3::angle_between(&c1.r, &r0) - 0.02).abs() < 1e-9);
-        tr.reject(300 * MS);
-        tr.reject(400 * MS);
-        let lost = tr.reject(500 * MS);
-        assert_eq!((lost.mode, lost.reset_state), (Mode::Lost, true));
-        // after LOST the next accepted frame starts ACQUIRING again
-        assert_eq!(tr.accept(600 * MS, r0, t0).mode, Mode::Acquiring);
-    }
-
-    #[test]
-    fn sequence_faults_gaps_and_regressions() {
-        let (c, g) = cfg();
-        let mut tr = Tracker::new(c, g);
-        assert_eq!(tr.check_sequence(5, 1000), Sequence::Ok);
-        assert_eq!(
-            tr.check_sequence(5, 2000),
-            Sequence::Reject(FrameFault::SeqRepeat { seq: 5 })
-        );
-        assert_eq!(
-            tr.check_sequence(6, 1000),
-            Sequence::Reject(FrameFault::TimeRegression {
-                t_ns: 1000,
-                previous: 1000
-            })
-        );
-        assert_eq!(tr.check_sequence(6, 2000), Sequence::Ok);
-        assert_eq!(
-            tr.check_sequence(7, 2000 + 600 * MS),
-            Sequence::GapReset { gap_ns: 600 * MS }
-        );
-        assert_eq!(tr.mode(), Mode::Lost);
-        assert_eq!(
-            tr.check_sequence(2, 3_000 * MS),
-            Sequence::Reject(FrameFault::SeqRegression {
-                seq: 2,
-                previous: 7
-            })
-        );
-        // re-anchored: the next frame of the restarted stream is in order
-        assert_eq!(tr.check_sequence(3, 3_100 * MS), Sequence::Ok);
-        // after a reset command a feeder may start over from seq 0 and time 0
-        tr.reset();
-        assert_eq!(tr.check_sequence(0, 0), Sequence::Ok);
-    }
-
-    #[test]
-    fn motion_gate_bounds_rotation_and_translation_by_elapsed_time() {
-        let (c, g) = cfg();
-        let mut tr = Tracker::new(c, g);
-        let t0 = Vector3::new(0.0, 0.0, 2.0);
-        tr.accept(0, Rotation3::identity(), t0);
-        let small = Rotation3::from_axis_angle(&Vector3::y_axis(), 6f64.to_radians());
-        assert_eq!(tr.motion_violation(100 * MS, &small, &t0), None); // 3 + 5 deg allowed
-        let big = Rotation3::from_axis_angle(&Vector3::y_axis(), 40f64.to_radians());
-        assert!(tr.motion_violation(100 * MS, &big, &t0).is_some());
-        assert!(tr.motion_violation(100 * MS, &small, &(t0 * 1.2)).is_some());
-        assert_eq!(tr.motion_violation(2_000 * MS, &big, &t0), None); // 60 + 5 deg after 2 s
-    }
-
-    #[test]
-    fn the_prediction_carries_the_last_pose_at_the_last_velocity() {
-        let (c, g) = cfg();
-        let mut tr = Tracker::new(c, g);
-        assert_eq!(tr.predict(0), None, "nothing to carry yet");
-        let axis = Vector3::z_axis();
-        let t0 = Vector3::new(0.0, 0.0, 2.0);
-        tr.accept(0, Rotation3::identity(), t0);
-        assert_eq!(tr.predict(100 * MS), Some((Rotation3::identity(), t0)));
-        // 2° and 1 cm per 100 ms
-        let r1 = Rotation3::from_axis_angle(&axis, 2f64.to_radians());
-        let t1 = t0 + Vector3::new(0.01, 0.0, 0.0);
-        tr.accept(100 * MS, r1, t1);
-        let (r, t) = tr.predict(300 * MS).unwrap();
-        let want = Rotation3::from_axis_angle(&axis, 6f64.to_radians());
-        assert!(so3::angle_between(&r, &want) < 1e-9);
-        assert!((t - (t0 + Vector3::new(0.03, 0.0, 0.0))).norm() < 1e-12);
-        // coasting publishes the same prediction
-        let o = tr.reject(300 * MS);
-        assert_eq!((o.r, o.t), (r, t));
-    }
-
-    #[test]
-    fn an_anchor_is_carried_at_its_own_velocity_while_young_and_of_this_stream() {
-        let (c, g) = cfg();
-        let mut tr = Tracker::new(c, g);
-        assert_eq!(tr.anchor(), None, "nothing to keep yet");
-        let axis = Vector3::z_axis();
-        let t0 = Vector3::new(0.0, 0.0, 2.0);
-        tr.accept(0, Rotation3::identity(), t0);
-        // 2° and 1 cm per 100 ms
-        let r1 = Rotation3::from_axis_angle(&axis, 2f64.to_radians());
-        let t1 = t0 + Vector3::new(0.01, 0.0, 0.0);
-        tr.accept(100 * MS, r1, t1);
-        let a = tr.anchor().unwrap();
-        // the same bits as the tracker's own prediction while nothing came after it
-        assert_eq!(tr.carry(&a, 300 * MS, 0.5), tr.predict(300 * MS));
-        // a wrong pose accepted after it moves the tracker, not the anchor
-        let wrong = Rotation3::from_axis_angle(&Vector3::y_axis(), 11f64.to_radians());
-        tr.accept(200 * MS, wrong, t1);
-        let (r, t) = tr.carry(&a, 300 * MS, 0.5).unwrap();
-        let want = Rotation3::from_axis_angle(&axis, 6f64.to_radians());
-        assert!(so3::angle_between(&r, &want) < 1e-9);
-        assert!((t - (t0 + Vector3::new(0.03, 0.0, 0.0))).norm() < 1e-12);
-        assert!(so3::angle_between(&tr.predict(300 * MS).unwrap().0, &want) > 5f64.to_radians());
-        // too old: 0.5 s after it is the last time it is carried
-        assert!(tr.carry(&a, 600 * MS, 0.5).is_some());
-        assert_eq!(tr.carry(&a, 601 * MS, 0.5), None);
-        // a reset ends its stream
-        tr.reset();
-        tr.accept(300 * MS, r1, t1);
-        assert_eq!(tr.carry(&a, 400 * MS, 0.5), None);
-    }
-}
+mod tests;

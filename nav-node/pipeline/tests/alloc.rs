@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use nalgebra::Vector3;
 use nav_pipeline::inference::Stage;
-use nav_pipeline::refine::terms::FrameView;
+use nav_pipeline::refine::FrameView;
 use nav_pipeline::refine::{Grids, Refiner};
 use nav_pipeline::{Pipeline, so3};
 use nav_recording::camera::{CameraModel, DEFAULT_HFOV_DEG};

@@ -6,8 +6,7 @@
 mod common;
 
 use nalgebra::Vector3;
-use nav_msgs::*;
-use nav_pipeline::refine::terms::FrameView;
+use nav_pipeline::refine::FrameView;
 use nav_pipeline::refine::{Grids, Refiner};
 use nav_pipeline::so3;
 use sim_feeder::run::{PoseSource, RenderRun, RenderSource, SceneOptions};
@@ -77,7 +76,7 @@ fn acquisition_widens_the_basin_from_ten_degrees_and_ten_centimetres() {
             let t0 = truth.translation + dirs.next() * m;
             let view = FrameView::new(h, b);
             let close = |o: &nav_pipeline::refine::Refined| {
-                o.status == NAV_REFINE_OK
+                o.is_refined()
                     && so3::angle_between(&o.r, &truth.rotation).to_degrees() < 3.0
                     && (o.t - truth.translation).norm() < 0.02
             };

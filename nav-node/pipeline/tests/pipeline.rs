@@ -412,7 +412,7 @@ fn frames_the_model_does_not_explain_are_not_refined_and_say_why() {
     let out = p
         .last_refinement()
         .expect("the refinement of the last frame");
-    assert_eq!(out.status, r.refine_status);
+    assert_eq!(out.outcome.wire(), r.refine_status);
     assert_eq!(
         (out.depth.inliers, out.edges.inliers),
         (r.depth_inliers, r.edge_inliers)
