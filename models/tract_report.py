@@ -1,5 +1,5 @@
 """The upstream-ready reproducer for tract's convolution speed on the flight model's early layers
-(deploy/README.md "Upstream report: tract on small-channel convolutions").
+(docs/src/results/tract.md, "Small-channel convolutions").
 
   models/.venv/bin/python models/tract_report.py [--core 1] [--runs 500] [--repeats 3] [--out DIR]
 
