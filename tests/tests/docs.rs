@@ -119,12 +119,12 @@ fn links(text: &str) -> Vec<(usize, String)> {
     for (n, line) in prose_lines(text) {
         let line = without_inline_code(line);
         let t = line.trim_start();
-        if t.starts_with('[') {
-            if let Some(p) = t.find("]: ") {
-                let target = t[p + 3..].split_whitespace().next().unwrap_or("");
-                out.push((n, target.trim_matches(['<', '>']).to_string()));
-                continue;
-            }
+        if t.starts_with('[')
+            && let Some(p) = t.find("]: ")
+        {
+            let target = t[p + 3..].split_whitespace().next().unwrap_or("");
+            out.push((n, target.trim_matches(['<', '>']).to_string()));
+            continue;
         }
         let mut rest = line.as_str();
         while let Some(p) = rest.find("](") {
