@@ -1,5 +1,5 @@
 //! The refinement's convergence basin on rendered frames of the flight target: starts 10° and
-//! 10 cm from the truth, as in `refine_eval floor` (deploy/README.md), on a few frames of the
+//! 10 cm from the truth, as in `refine_eval floor` (docs/src/results/accuracy.md, "Basin"), on a few frames of the
 //! test seed. An acquisition (the tilt hypotheses) must converge more often than a single start,
 //! and on at least 90 % of the frames.
 

@@ -3,7 +3,7 @@
 //! iceoryx2, a node-by-node profile, and (feature `histogram`) an SVG of the distribution.
 //!
 //! The flight binary does not render: frames of a scene come from a recording, made with
-//! `sim-feeder render` (deploy/README.md says why).
+//! `sim-feeder render` (docs/src/design.md §3: the flight binary links no test equipment).
 
 mod args;
 mod budget;

@@ -110,7 +110,7 @@ impl Grids {
     /// 2 × 320 ≥ 640 in a common one). Then its pixels per image pixel, x and y; `None` when
     /// the image needs a z-buffer of its own. Rendering the depth map's grid alone takes a
     /// quarter of the pixels and half the rows of the image's: a quarter less time in the
-    /// refinement (the bench's approach, `deploy/README.md`).
+    /// refinement (the bench's approach, docs/src/results/latency.md).
     pub fn visibility_scale(&self) -> Option<(f64, f64)> {
         let half = |rgb: usize, depth: usize| 2 * depth >= rgb;
         (half(self.rgb.0, self.depth.0) && half(self.rgb.1, self.depth.1)).then(|| {

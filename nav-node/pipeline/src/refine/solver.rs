@@ -28,8 +28,8 @@ pub(super) const DEPTH_FIRST_ITERATIONS: u32 = 2;
 /// Converged when a step is small against the estimate's own uncertainty: δᵀHδ below this
 /// (a step of less than one standard deviation in the information metric). Steps along a weakly
 /// observed direction then stop early, as they should: they are within the covariance
-/// published. 2, 3 and 4 were measured and not kept (deploy/README.md, "The stage's cost per
-/// tracked frame").
+/// published. 2, 3 and 4 were measured and not kept (the measurement notes in
+/// the git history of deploy/README.md, "The stage's cost per tracked frame").
 const CONVERGED_CHI2: f64 = 1.0;
 /// How one refinement's iterations are spent: the depth's first (translation only), then the
 /// coarse stage's on the outer contour where its first image iteration found the start far off.
