@@ -11,9 +11,19 @@ if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import iceoryx2, onnx
 fi
 export NAV_PYTHON="$PWD/$venv/bin/python"
 export NAV_REQUIRE_PYTHON=1
-# `nav-node/histogram` so that the bench's plot is tested too (flight builds leave it out)
+# the build of scripts/build.sh (the main job's): what ./scripts/hil-demo.sh built is reused
+./scripts/build.sh
+# the pipeline, the recording reader and the node with overflow checks and debug assertions in
+# the workspace's code: what would wrap silently in the flight build panics here. Set for the
+# workspace's crates only, in the release profile, so the dependencies are the release build's
+# (a profile of its own would build every dependency a third time); the flight binary is not
+# changed (target/release/nav-node is the plain build again after the next cargo command).
+checked=()
+for p in nav-msgs nav-ipc nav-stats nav-pipeline nav-recording nav-node; do
+  checked+=(--config "profile.release.package.$p.overflow-checks=true"
+            --config "profile.release.package.$p.debug-assertions=true")
+done
+cargo test --release -p nav-pipeline -p nav-recording -p nav-node --features nav-node/histogram "${checked[@]}" "$@"
+# everything, as built (the last cargo command, so target/release/ holds the plain binaries)
 cargo test --workspace --release --features nav-node/histogram "$@"
-# the pipeline, the recording reader and the node again with overflow checks and debug
-# assertions in the workspace's code (profile `checked`): what would wrap silently panics here
-cargo test --profile checked -p nav-pipeline -p nav-recording -p nav-node "$@"
 "$NAV_PYTHON" models/check_flight.py
