@@ -3,7 +3,7 @@
 //! inherit the scheduling policy). Not part of the pipeline.
 
 use crate::config::{Config, OnFailure};
-use nav_pipeline::backbones::pin_current_thread;
+use nav_pipeline::inference::pin_current_thread;
 
 /// A setting that was asked for and refused, with what to do about it.
 #[derive(Debug, Clone, PartialEq)]

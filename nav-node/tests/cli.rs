@@ -432,7 +432,7 @@ fn check_and_run_refuse_a_model_folder_of_another_camera_or_target_naming_both()
     let cube = sim_feeder::target_model::TargetModel::from_obj(&obj, 0.1).unwrap();
     let other = dir.path().join("other-target");
     let ply = cube.to_ply();
-    let sha = sim_feeder::hil::sha256_hex(&ply);
+    let sha = sim_feeder::files::sha256_hex(&ply);
     model_copy(
         dir.path(),
         "other-target",

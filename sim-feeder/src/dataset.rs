@@ -35,7 +35,8 @@ use crate::render::{DepthModel, Renderer, Scene, SensorModel};
 use crate::rng::{Rng, derive_seed};
 use crate::scenario::{self, DEFAULT_RATE_HZ, ScenarioKind, envelope_angles, lighting_for};
 use crate::target;
-use crate::variation::effects::{FrameMotion, apply_to_scene};
+use crate::variation::effects::FrameMotion;
+use crate::variation::scene::apply_to_scene;
 use crate::variation::{Mix, Profile};
 
 /// Columns of every `labels.csv`.
@@ -329,7 +330,7 @@ struct TargetRef {
 fn file_ref(path: &Path) -> Result<FileRef, DatasetError> {
     Ok(FileRef {
         path: path.display().to_string(),
-        sha256: crate::hil::sha256_file(path).map_err(|e| io_err(path, e))?,
+        sha256: crate::files::sha256_file(path).map_err(|e| io_err(path, e))?,
     })
 }
 

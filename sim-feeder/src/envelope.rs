@@ -413,7 +413,7 @@ pub fn load_or_default(
         None => Ok((Envelope::default(), None)),
         Some(p) => {
             let e = Envelope::load(p)?;
-            let sha256 = crate::hil::sha256_file(p).map_err(|err| EnvelopeError::Load {
+            let sha256 = crate::files::sha256_file(p).map_err(|err| EnvelopeError::Load {
                 path: p.to_owned(),
                 message: err.to_string(),
             })?;

@@ -373,7 +373,7 @@ impl RenderRun {
             info.extra.extend(env.metadata(src));
         }
         let sha = |path: &PathBuf| {
-            crate::hil::sha256_file(path).map_err(|e| RunError::Unreadable {
+            crate::files::sha256_file(path).map_err(|e| RunError::Unreadable {
                 path: path.clone(),
                 message: e.to_string(),
             })
@@ -402,7 +402,7 @@ impl RenderRun {
             .clone()
             .unwrap_or_else(crate::variation::Profile::nominal);
         let sample = profile.sample(poses.seed);
-        let drawn = crate::variation::effects::apply_to_scene(&mut scene, &sample);
+        let drawn = crate::variation::scene::apply_to_scene(&mut scene, &sample);
         info.extra.extend(profile.metadata(&sample));
         info.extra.extend(drawn);
         if !sample.is_nominal() {

@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-use crate::inference::{ModelError, Stage};
+use crate::inference::{ModelError, Stage, pin_current_thread};
 
 struct DepthSide {
     stage: Stage,
@@ -41,11 +41,6 @@ impl Drop for Backbones {
             }
         }
     }
-}
-
-/// Pins the calling thread to `core`; false when the OS refused.
-pub fn pin_current_thread(core: usize) -> bool {
-    core_affinity::set_for_current(core_affinity::CoreId { id: core })
 }
 
 impl Backbones {

@@ -313,7 +313,7 @@ pub fn matmul_pool(threads: u32, pin_cores: &[usize]) -> Result<Executor, std::i
         .start_handler(move |i| {
             if !cores.is_empty() {
                 let core = cores[i % cores.len()];
-                if !crate::backbones::pin_current_thread(core) {
+                if !pin_current_thread(core) {
                     tracing::warn!(core, "could not pin a matrix-product thread");
                 }
             }
@@ -326,4 +326,9 @@ pub fn matmul_pool(threads: u32, pin_cores: &[usize]) -> Result<Executor, std::i
 /// Loads a single ONNX file for tests and tools.
 pub fn load_path(path: &Path) -> TractResult<TypedModel> {
     tract_onnx::onnx().model_for_path(path)?.into_optimized()
+}
+
+/// Pins the calling thread to `core`; false when the OS refused.
+pub fn pin_current_thread(core: usize) -> bool {
+    core_affinity::set_for_current(core_affinity::CoreId { id: core })
 }

@@ -1,9 +1,8 @@
-//! The budget against a frame period, FLOPs from the manifest, the told peak.
+//! The budget against a frame period and the told peak (what [`super::measure::Report`] figures
+//! them into), FLOPs and bytes from the manifest.
 
 use nav_pipeline::manifest::Manifest;
 use serde::Serialize;
-
-use super::measure::Report;
 
 /// Per-frame budget against a period.
 #[derive(Debug, Clone, Serialize)]
@@ -48,35 +47,4 @@ pub fn model_bytes(m: &Manifest) -> u64 {
         .filter_map(|f| std::fs::metadata(dir.join(&f.file)).ok())
         .map(|md| md.len())
         .sum()
-}
-
-/// The budget of `r` against `period_us`.
-pub fn budget(r: &Report, period_us: f64) -> Budget {
-    let margin = period_us - f64::from(r.total.p999_us);
-    Budget {
-        period_us,
-        stage_fraction_p999: r
-            .stages
-            .iter()
-            .map(|s| (s.name, f64::from(s.p999_us) / period_us))
-            .collect(),
-        margin_p999_us: margin,
-        margin_fraction: margin / period_us,
-        holds: margin >= 0.0,
-    }
-}
-
-/// The told peak and the fraction of it the backbones reach at their median.
-pub fn peak(r: &Report, peak_gflops: f64) -> Peak {
-    let backbones: Vec<_> = r
-        .stages
-        .iter()
-        .filter(|s| s.name.ends_with("_backbone"))
-        .collect();
-    let flops: u64 = backbones.iter().map(|s| s.flops).sum();
-    let us: u32 = backbones.iter().map(|s| s.p50_us).sum();
-    Peak {
-        peak_gflops,
-        backbone_fraction: flops as f64 / (f64::from(us.max(1)) * 1e3) / peak_gflops,
-    }
 }

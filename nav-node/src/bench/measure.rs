@@ -254,3 +254,38 @@ pub fn measure(
         nodes: None,
     })
 }
+
+impl Report {
+    /// The budget of `r` against `period_us`.
+    pub fn budget(&self, period_us: f64) -> Budget {
+        let r = self;
+        let margin = period_us - f64::from(r.total.p999_us);
+        Budget {
+            period_us,
+            stage_fraction_p999: r
+                .stages
+                .iter()
+                .map(|s| (s.name, f64::from(s.p999_us) / period_us))
+                .collect(),
+            margin_p999_us: margin,
+            margin_fraction: margin / period_us,
+            holds: margin >= 0.0,
+        }
+    }
+
+    /// The told peak and the fraction of it the backbones reach at their median.
+    pub fn peak(&self, peak_gflops: f64) -> Peak {
+        let r = self;
+        let backbones: Vec<_> = r
+            .stages
+            .iter()
+            .filter(|s| s.name.ends_with("_backbone"))
+            .collect();
+        let flops: u64 = backbones.iter().map(|s| s.flops).sum();
+        let us: u32 = backbones.iter().map(|s| s.p50_us).sum();
+        Peak {
+            peak_gflops,
+            backbone_fraction: flops as f64 / (f64::from(us.max(1)) * 1e3) / peak_gflops,
+        }
+    }
+}

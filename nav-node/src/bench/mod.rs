@@ -18,8 +18,8 @@ mod transport;
 use std::process::ExitCode;
 
 use nav_pipeline::Pipeline;
-use nav_pipeline::backbones::pin_current_thread;
 use nav_pipeline::config::MAX_MATMUL_THREADS;
+use nav_pipeline::inference::pin_current_thread;
 
 pub use args::BenchArgs;
 pub use frames::FrameSet;
@@ -145,8 +145,8 @@ pub fn run(a: BenchArgs) -> anyhow::Result<ExitCode> {
         report.transport_sender_core = sender;
     }
     let period_us = a.period_ms.unwrap_or(cfg.timing.deadline_ms) * 1e3;
-    report.budget = Some(budget::budget(&report, period_us));
-    report.peak = a.peak_gflops.map(|g| budget::peak(&report, g));
+    report.budget = Some(report.budget(period_us));
+    report.peak = a.peak_gflops.map(|g| report.peak(g));
     if a.nodes {
         report.nodes = Some(profile::profile_nodes(
             &manifest,

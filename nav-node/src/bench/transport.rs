@@ -9,7 +9,7 @@ use super::frames::FrameSet;
 use super::measure::{Total, total};
 use crate::config::Config;
 use crate::sys::monotonic_ns;
-use nav_pipeline::backbones::pin_current_thread;
+use nav_pipeline::inference::pin_current_thread;
 
 /// How the receiver waits for the next frame.
 #[derive(Debug, Clone, Copy, PartialEq)]

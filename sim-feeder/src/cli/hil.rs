@@ -2,6 +2,7 @@
 //! node; exit code 2 when a run fails a criterion, 1 when a run could not complete, 130 when
 //! interrupted.
 
+use sim_feeder::files::sha256_hex;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -12,7 +13,7 @@ use clap::{Args, Subcommand};
 use sim_feeder::hil::{
     CAMPAIGN_RECORD_FORMAT, CampaignFile, CampaignRecord, Criteria, FaultPlan, HilOutcome, HilRun,
     HilSettings, HilSource, HilView, NodeLaunch, campaign_runs, merge_shards, profile_table,
-    run_hil, run_name, sha256_hex, shard_of, summary_table, write_campaign_report,
+    run_hil, run_name, shard_of, summary_table, write_campaign_report,
 };
 use sim_feeder::run::{BackgroundChoice, PoseSource, SceneOptions};
 use sim_feeder::scenario::{DEFAULT_RATE_HZ, ScenarioKind};

@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
 use super::{Criteria, HilOutcome};
+use crate::files::write_whole;
 
 /// File name of the record in a campaign's (or shard's) output folder.
 pub const CAMPAIGN_JSON: &str = "campaign.json";
@@ -46,19 +46,6 @@ pub struct CampaignRecord {
     pub merged_from: Vec<PathBuf>,
     /// Outcomes of the runs this record covers, in the campaign's order.
     pub outcomes: Vec<HilOutcome>,
-}
-
-/// sha256 of `bytes`, hex.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
-/// sha256 of a file's bytes, hex.
-pub fn sha256_file(path: &std::path::Path) -> std::io::Result<String> {
-    std::fs::read(path).map(|b| sha256_hex(&b))
 }
 
 impl CampaignRecord {
@@ -106,13 +93,6 @@ impl CampaignRecord {
         )?;
         Ok(path)
     }
-}
-
-/// Writes `path` through `path.partial` and a rename.
-pub fn write_whole(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let partial = nav_recording::partial_path(path);
-    std::fs::write(&partial, bytes).with_context(|| format!("writing {}", partial.display()))?;
-    std::fs::rename(&partial, path).with_context(|| format!("writing {}", path.display()))
 }
 
 /// One campaign from the records in the shard folders `dirs`: every run once, in the

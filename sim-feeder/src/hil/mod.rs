@@ -29,6 +29,7 @@ mod faults;
 mod merge;
 mod node;
 mod profiles;
+mod report;
 mod run;
 mod run_mcap;
 
@@ -39,18 +40,15 @@ use std::time::Duration;
 use nav_ipc::IpcConfig;
 use serde::{Deserialize, Serialize};
 
-pub use crate::report::write_campaign_report;
 pub use campaign::{CampaignEntry, CampaignFile, campaign_runs, run_name, shard_of, summary_table};
 pub use criteria::{Criteria, CriterionResult};
 pub use faults::{Fault, FaultKind, FaultPlan, FaultReport};
-pub use merge::{
-    CAMPAIGN_JSON, CAMPAIGN_RECORD_FORMAT, CampaignRecord, merge_shards, sha256_file, sha256_hex,
-    write_whole,
-};
+pub use merge::{CAMPAIGN_JSON, CAMPAIGN_RECORD_FORMAT, CampaignRecord, merge_shards};
 pub use profiles::{
     NO_PROFILE, PROFILE_COLUMNS, ProfileGroup, ProfileRow, hazard_definition, profile_groups,
     profile_table, profile_table_of,
 };
+pub use report::write_campaign_report;
 pub use run::run_hil;
 pub use run_mcap::{RUN_MCAP, RUN_METADATA_NAME};
 

@@ -13,6 +13,7 @@ use super::faults::{FaultLog, FaultReport, FaultySource};
 use super::node::{
     NodeProcess, describe, health_subscriber, latest_health, private_prefix, reset_attached, status,
 };
+use super::report::write_report;
 use super::run_mcap::{RUN_MCAP, TimedHealth, write_run_mcap};
 use super::{HilOutcome, HilRun, HilSettings, HilSource, HilView, NodeLaunch};
 use crate::recording::Recording;
@@ -20,7 +21,6 @@ use crate::recording::source::{FrameSource, FrameStamp};
 use crate::replay::{
     Pace, RecordingSource, ReplayHooks, ReplayOptions, ReplaySummary, replay_with,
 };
-use crate::report::write_report;
 use crate::run::RenderRun;
 use crate::score::{FrameRecord, RANGE_BIN_M, score, write_poses_csv};
 use crate::view::{ViewOptions, ViewThread};

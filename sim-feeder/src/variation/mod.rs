@@ -15,12 +15,21 @@
 //! ([`effects`], [`target`]).
 
 pub(crate) mod effects;
+pub(crate) mod scene;
 pub(crate) mod target;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::rng::{Rng, derive_seed};
+
+/// Streams of [`Sample::rng`], one per effect that draws beyond its keys.
+pub(crate) mod stream {
+    /// The sun's azimuth about the line of sight.
+    pub const SUN: u64 = 1;
+    /// The target's appendage, missing and moved parts.
+    pub const TARGET: u64 = 2;
+}
 
 /// The built-in profiles: name and file text (the files of `deploy/variations/`).
 pub const BUILTIN: [(&str, &str); 6] = [
@@ -497,7 +506,7 @@ impl Profile {
         Ok(Self {
             name,
             source: source.to_owned(),
-            sha256: crate::hil::sha256_hex(text.as_bytes()),
+            sha256: crate::files::sha256_hex(text.as_bytes()),
             ranges: found.into_iter().collect(),
         })
     }

@@ -12,7 +12,7 @@
 use nalgebra::Vector3;
 
 use super::Sample;
-use super::effects::stream;
+use super::stream;
 use crate::mesh::{Material, Mesh, Pattern};
 
 /// The varied mesh and what was done to it (for the recording's metadata: `appendage`,

@@ -23,7 +23,7 @@ fn every_built_in_profile_reads_and_only_nominal_is_empty() {
     assert_eq!(on_disk, built_in);
     for (name, text) in BUILTIN {
         let file = Profile::load(dir.join(format!("{name}.toml")).to_str().unwrap()).unwrap();
-        assert_eq!(file.sha256, crate::hil::sha256_hex(text.as_bytes()));
+        assert_eq!(file.sha256, crate::files::sha256_hex(text.as_bytes()));
         assert_eq!(
             file.ranges().collect::<Vec<_>>(),
             Profile::load(name).unwrap().ranges().collect::<Vec<_>>()

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 
+pub use super::ply::MAX_FACES;
 use super::ply::parse_ply;
 
 /// Why a target model could not be used.
@@ -31,9 +32,6 @@ pub enum ModelFileError {
         message: String,
     },
 }
-
-/// Most faces a target model may have (the refinement's buffers are sized from the model).
-pub const MAX_FACES: usize = 200_000;
 
 /// A mesh edge and the faces on either side (`u32::MAX` for a border edge).
 #[derive(Debug, Clone, Copy, PartialEq)]

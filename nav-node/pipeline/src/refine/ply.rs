@@ -3,7 +3,8 @@
 
 use nalgebra::Vector3;
 
-use super::model::MAX_FACES;
+/// Most faces a target model may have (the refinement's buffers are sized from the model).
+pub const MAX_FACES: usize = 200_000;
 
 #[derive(Clone, Copy)]
 enum Scalar {

@@ -307,7 +307,7 @@ pub fn write_campaign_report(dir: &Path, record: &CampaignRecord) -> anyhow::Res
     }
     h.push_str("<p>Files: campaign.json (every run's metrics and criteria); each run's folder: report.html, poses.csv, metrics.json, run.mcap (the run in Foxglove).</p></body></html>\n");
     let path = dir.join("report.html");
-    crate::hil::write_whole(&path, h.as_bytes())?;
+    crate::files::write_whole(&path, h.as_bytes())?;
     Ok(path)
 }
 
