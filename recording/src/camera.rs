@@ -131,8 +131,8 @@ impl CameraModel {
     ) -> Result<Self, CameraError> {
         check_size("rgb", rgb.width, rgb.height)?;
         check_size("depth", depth_width, depth_height)?;
-        let sx = (depth_width.max(2) as f64 - 1.0) / (rgb.width.max(2) as f64 - 1.0);
-        let sy = (depth_height.max(2) as f64 - 1.0) / (rgb.height.max(2) as f64 - 1.0);
+        let sx = nav_geometry::grid_scale(depth_width as usize, rgb.width as usize);
+        let sy = nav_geometry::grid_scale(depth_height as usize, rgb.height as usize);
         let depth = Intrinsics {
             width: depth_width,
             height: depth_height,

@@ -75,12 +75,9 @@ impl Pose {
     }
 }
 
-/// Angle in radians between two rotations (geodesic distance on SO(3)).
-pub fn rotation_angle_between(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
-    // via the quaternion, which keeps precision near zero (acos of the trace does not)
-    let q = UnitQuaternion::from_rotation_matrix(&(a.inverse() * b));
-    2.0 * q.imag().norm().atan2(q.w.abs())
-}
+/// Angle in radians between two rotations (geodesic distance on SO(3)):
+/// [`nav_geometry::angle_between`].
+pub use nav_geometry::angle_between as rotation_angle_between;
 
 /// Rotation from a row-major matrix (no projection; the caller knows it is orthonormal).
 pub fn rotation_from_row_major(r: &[f64; 9]) -> Rotation3<f64> {

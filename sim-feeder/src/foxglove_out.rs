@@ -38,6 +38,7 @@ use foxglove::messages::{
     Quaternion, RawImage, SceneEntity, SceneUpdate, Vector3,
 };
 use foxglove::{Channel, Context, Encode, Schema};
+use nav_msgs::codes;
 use nav_msgs::*;
 use serde::Serialize;
 use serde_json::{Value, json};
@@ -84,68 +85,24 @@ pub const TOPICS: [&str; 10] = [
     TOPIC_SCENE_TARGET,
 ];
 
-/// Names of the `NAV_MODE_*` codes (as in `poses.csv`).
+/// The name of a `NAV_MODE_*` code (`unknown` past the known ones).
 pub fn mode_name(mode: u32) -> &'static str {
-    crate::score::MODE_NAMES
-        .get(mode as usize)
-        .copied()
-        .unwrap_or("unknown")
+    codes::Mode::name_of(mode)
 }
-
-/// Names of the `NAV_REJECT_*` codes, indexed by code.
-const REJECT_NAMES: [&str; 12] = [
-    "none",
-    "layout_version",
-    "geometry",
-    "payload_size",
-    "seq_repeat",
-    "seq_regression",
-    "time_regression",
-    "depth_not_finite",
-    "depth_empty",
-    "image_blank",
-    "gate_so3",
-    "gate_motion",
-];
-
-/// Names of the `NAV_REFINE_*` codes, indexed by code.
-const REFINE_NAMES: [&str; NAV_REFINE_REASON_SLOTS] = [
-    "not_tried",
-    "ok",
-    "few_depth",
-    "few_edges",
-    "residuals",
-    "correction",
-    "not_converged",
-    "degenerate",
-];
-
-/// Names of the `NAV_STAGE_*` latency slots, indexed by stage.
-const STAGE_NAMES: [&str; NAV_STAGE_COUNT] = [
-    "validate",
-    "preprocess",
-    "rgb_backbone",
-    "depth_backbone",
-    "recurrent",
-    "gate",
-    "total",
-    "refine",
-];
 
 /// The name of a `NAV_REJECT_*` code (`unknown` past the known ones).
 pub fn reject_name(code: u32) -> &'static str {
-    REJECT_NAMES
-        .get(code as usize)
-        .copied()
-        .unwrap_or("unknown")
+    codes::RejectReason::name_of(code)
 }
 
 /// The name of a `NAV_REFINE_*` code (`unknown` past the known ones).
 pub fn refine_name(code: u32) -> &'static str {
-    REFINE_NAMES
-        .get(code as usize)
-        .copied()
-        .unwrap_or("unknown")
+    codes::RefineStatus::name_of(code)
+}
+
+/// The names of the kind of code `all` (the wire's tables, [`nav_msgs::codes`]).
+fn names<T: Copy>(all: &[T], name: fn(T) -> &'static str) -> Vec<&'static str> {
+    all.iter().map(|c| name(*c)).collect()
 }
 
 /// A code with its name.
@@ -208,7 +165,7 @@ fn finite(x: f64) -> Option<f64> {
 impl PoseStatus {
     /// The status of `p`.
     pub fn of(p: &PoseEstimate) -> Self {
-        let latency_us = STAGE_NAMES
+        let latency_us = codes::Stage::ALL
             .iter()
             .zip(p.latency_us)
             .map(|(n, v)| (n.to_string(), json!(v)))
@@ -299,13 +256,13 @@ pub struct HealthStatus {
 impl HealthStatus {
     /// The message of `h`.
     pub fn of(h: &NodeHealth) -> Self {
-        let rejected_by_reason = REJECT_NAMES
+        let rejected_by_reason = codes::RejectReason::ALL
             .iter()
             .zip(h.rejected_by_reason)
             .skip(1)
             .map(|(n, v)| (n.to_string(), json!(v)))
             .collect();
-        let refine_failures_by_reason = REFINE_NAMES
+        let refine_failures_by_reason = codes::RefineStatus::ALL
             .iter()
             .zip(h.refine_failures_by_reason)
             .skip(2)
@@ -368,7 +325,7 @@ pub fn pose_status_schema() -> Value {
         "properties": {
             "seq": {"type": "integer"},
             "t_ns": {"type": "integer", "description": "exposure time, ns"},
-            "mode": {"type": "string", "enum": crate::score::MODE_NAMES},
+            "mode": {"type": "string", "enum": names(codes::Mode::ALL, codes::Mode::name)},
             "valid": {"type": "boolean"},
             "refined": {"type": "boolean"},
             "coasted": {"type": "boolean"},
@@ -378,7 +335,7 @@ pub fn pose_status_schema() -> Value {
             "recompute_count": {"type": "integer"},
             "consecutive_rejects": {"type": "integer"},
             "age_ns": {"type": "integer"},
-            "latency_us": counts(&STAGE_NAMES),
+            "latency_us": counts(&names(codes::Stage::ALL, codes::Stage::name)),
             "covariance_diag": numbers(6),
             "orth_residual": {"type": ["number", "null"]},
             "det_r": {"type": ["number", "null"]},
@@ -397,18 +354,18 @@ pub fn health_schema() -> Value {
         "description": "nav-node health (nav_msgs::NodeHealth)",
         "type": "object",
         "properties": {
-            "mode": {"type": "string", "enum": crate::score::MODE_NAMES},
+            "mode": {"type": "string", "enum": names(codes::Mode::ALL, codes::Mode::name)},
             "ready": {"type": "boolean"},
             "input_stale": {"type": "boolean"},
             "flags": int, "layout_version": int, "publish_time_ns": int, "uptime_ns": int,
             "frames_in": int, "poses_out": int, "frames_rejected": int,
-            "rejected_by_reason": counts(&REJECT_NAMES[1..]),
+            "rejected_by_reason": counts(&names(codes::RejectReason::ALL, codes::RejectReason::name)[1..]),
             "gate_rejects": int, "recomputes": int, "deadline_misses": int,
             "skipped_frames": int, "last_seq": int, "last_t_ns": int, "input_age_ns": int,
             "latency_p50_us": int, "latency_p99_us": int, "latency_max_us": int,
             "model_id": {"type": "string"},
             "refined": int,
-            "refine_failures_by_reason": counts(&REFINE_NAMES[2..])
+            "refine_failures_by_reason": counts(&names(codes::RefineStatus::ALL, codes::RefineStatus::name)[2..])
         }
     })
 }
@@ -654,8 +611,8 @@ mod tests {
         assert_eq!(reject_name(99), "unknown");
         assert_eq!(refine_name(NAV_REFINE_DEGENERATE), "degenerate");
         assert_eq!(refine_name(NAV_REFINE_OK), "ok");
-        assert_eq!(STAGE_NAMES[NAV_STAGE_TOTAL], "total");
-        assert_eq!(STAGE_NAMES[NAV_STAGE_REFINE], "refine");
+        assert_eq!(codes::Stage::name_of(NAV_STAGE_TOTAL), "total");
+        assert_eq!(codes::Stage::name_of(NAV_STAGE_REFINE), "refine");
         let p = PoseEstimate {
             flags: NAV_POSE_FLAG_VALID,
             covariance: [[f64::INFINITY; 6]; 6],

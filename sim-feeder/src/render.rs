@@ -18,6 +18,7 @@
 //! can be rendered in any order or in parallel.
 
 use nalgebra::{Vector2, Vector3};
+use nav_geometry::grid_scale;
 
 use crate::background::Background;
 use crate::camera::{CameraModel, Intrinsics};
@@ -260,8 +261,8 @@ impl Renderer {
             luminance: vec![0.0; n],
             earth: vec![[0.0; 3]; gw * gh],
             depth_to_rgb: (
-                (camera.rgb.width.max(2) - 1) as f64 / (camera.depth.width.max(2) - 1) as f64,
-                (camera.rgb.height.max(2) - 1) as f64 / (camera.depth.height.max(2) - 1) as f64,
+                grid_scale(camera.rgb.width as usize, camera.depth.width as usize),
+                grid_scale(camera.rgb.height as usize, camera.depth.height as usize),
             ),
             rgb_map: SourceMaps::default(),
             depth_map: SourceMaps::default(),

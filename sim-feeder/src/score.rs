@@ -32,6 +32,7 @@
 use std::path::Path;
 
 use nalgebra::{Matrix6, Quaternion, UnitQuaternion, Vector3, Vector6};
+use nav_msgs::codes;
 use serde::{Deserialize, Serialize};
 
 /// Reading back what serde_json wrote for a NaN (`null`): scores without a valid frame.
@@ -105,8 +106,11 @@ pub(crate) const POSES_COLUMNS: [&str; 26] = [
 /// The columns every `poses.csv` has (DESIGN §11); files written before the refinement end there.
 const POSES_COLUMNS_V1: usize = 19;
 
-/// Mode names as written in `poses.csv`, indexed by `NAV_MODE_*`.
-pub(crate) const MODE_NAMES: [&str; 4] = ["ACQUIRING", "TRACKING", "COASTING", "LOST"];
+/// The name of a mode as `poses.csv` writes it (the wire's table, [`nav_msgs::codes::Mode`]),
+/// `UNKNOWN` past the known ones.
+pub(crate) fn mode_name(mode: u32) -> &'static str {
+    codes::Mode::from_code(mode).map_or("UNKNOWN", codes::Mode::name)
+}
 
 /// One frame: the node's pose and the truth.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -515,10 +519,7 @@ pub(crate) fn write_poses_csv(path: &Path, records: &[FrameRecord]) -> std::io::
 
 /// The `poses.csv` fields of one record.
 fn poses_row(r: &FrameRecord) -> Vec<String> {
-    let mode = MODE_NAMES
-        .get(r.mode as usize)
-        .copied()
-        .unwrap_or("UNKNOWN");
+    let mode = mode_name(r.mode);
     let mut row = vec![
         r.seq.to_string(),
         r.t_ns.to_string(),
@@ -593,15 +594,13 @@ pub fn read_poses_csv(path: &Path) -> Result<Vec<FrameRecord>, PosesError> {
             })
         };
         let mode_s = &row[cols[2]];
-        let mode = MODE_NAMES
-            .iter()
-            .position(|m| *m == mode_s)
-            .ok_or_else(|| {
-                bad(
-                    line,
-                    format!("mode {mode_s:?} is not one of {MODE_NAMES:?}"),
-                )
-            })? as u32;
+        let mode = mode_s
+            .parse::<codes::Mode>()
+            .map_err(|_| {
+                let names: Vec<&str> = codes::Mode::ALL.iter().map(|m| m.name()).collect();
+                bad(line, format!("mode {mode_s:?} is not one of {names:?}"))
+            })?
+            .code();
         let mut covariance = [[0.0; 6]; 6];
         for (k, c) in covariance.iter_mut().enumerate() {
             c[k] = if has_refine {

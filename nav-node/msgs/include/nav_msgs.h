@@ -640,6 +640,62 @@ typedef struct NavCommandResponse {
 
 #endif  /* NAV_MSGS_H */
 
+/* Names of the codes (NAV_MODE_*, NAV_REJECT_*, NAV_REFINE_*, NAV_STAGE_*) as poses.csv, the
+ * run MCAP and the HIL report write them, from the tables of nav_msgs::codes; "unknown" past
+ * the known ones. */
+static inline const char *nav_mode_name(uint32_t code) {
+    switch (code) {
+    case 0: return "ACQUIRING";
+    case 1: return "TRACKING";
+    case 2: return "COASTING";
+    case 3: return "LOST";
+    default: return "unknown";
+    }
+}
+static inline const char *nav_reject_name(uint32_t code) {
+    switch (code) {
+    case 0: return "none";
+    case 1: return "layout_version";
+    case 2: return "geometry";
+    case 3: return "payload_size";
+    case 4: return "seq_repeat";
+    case 5: return "seq_regression";
+    case 6: return "time_regression";
+    case 7: return "depth_not_finite";
+    case 8: return "depth_empty";
+    case 9: return "image_blank";
+    case 10: return "gate_so3";
+    case 11: return "gate_motion";
+    default: return "unknown";
+    }
+}
+static inline const char *nav_refine_name(uint32_t code) {
+    switch (code) {
+    case 0: return "not_tried";
+    case 1: return "ok";
+    case 2: return "few_depth";
+    case 3: return "few_edges";
+    case 4: return "residuals";
+    case 5: return "correction";
+    case 6: return "not_converged";
+    case 7: return "degenerate";
+    default: return "unknown";
+    }
+}
+static inline const char *nav_stage_name(size_t code) {
+    switch (code) {
+    case 0: return "validate";
+    case 1: return "preprocess";
+    case 2: return "rgb_backbone";
+    case 3: return "depth_backbone";
+    case 4: return "recurrent";
+    case 5: return "gate";
+    case 6: return "total";
+    case 7: return "refine";
+    default: return "unknown";
+    }
+}
+
 /* Service and iceoryx2 type names (string constants of nav-msgs). */
 #define NAV_FRAMES_SERVICE "nav/frames"
 #define NAV_POSE_SERVICE "nav/pose"

@@ -39,6 +39,8 @@
 #![no_std]
 #![warn(missing_docs)]
 
+pub mod codes;
+
 use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 

@@ -76,11 +76,8 @@ pub fn row_major(r: &Rotation3<f64>) -> [f64; 9] {
     ]
 }
 
-/// Angle between two rotations, rad (precise near zero).
-pub fn angle_between(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
-    let q = UnitQuaternion::from_rotation_matrix(&(a.inverse() * b));
-    2.0 * q.imag().norm().atan2(q.w.abs())
-}
+/// Angle between two rotations, rad (precise near zero): [`nav_geometry::angle_between`].
+pub use nav_geometry::angle_between;
 
 /// Rotation by the rotation vector `w` (axis × angle, rad).
 pub fn exp(w: &Vector3<f64>) -> Rotation3<f64> {

@@ -1,5 +1,6 @@
 //! The measurement loop and the report it fills.
 
+use nav_msgs::codes::Stage;
 use nav_msgs::*;
 use nav_pipeline::Pipeline;
 use nav_pipeline::config::ThreadsConfig;
@@ -125,15 +126,16 @@ pub struct Report {
     pub samples: Vec<u32>,
 }
 
-/// The stages of the pose message's latency fields, by name.
-pub const STAGES: [(&str, usize); 7] = [
-    ("validate", NAV_STAGE_VALIDATE),
-    ("preprocess", NAV_STAGE_PREPROCESS),
-    ("rgb_backbone", NAV_STAGE_RGB_BACKBONE),
-    ("depth_backbone", NAV_STAGE_DEPTH_BACKBONE),
-    ("recurrent", NAV_STAGE_RECURRENT),
-    ("gate", NAV_STAGE_GATE),
-    ("refine", NAV_STAGE_REFINE),
+/// The stages of the pose message's latency fields, the total apart (named by the wire's table,
+/// [`nav_msgs::codes::Stage`]).
+pub const STAGES: [Stage; 7] = [
+    Stage::Validate,
+    Stage::Preprocess,
+    Stage::RgbBackbone,
+    Stage::DepthBackbone,
+    Stage::Recurrent,
+    Stage::Gate,
+    Stage::Refine,
 ];
 
 /// Nearest-rank p50, p99, p99.9 and the maximum of µs samples (all zero when there are none).
@@ -180,8 +182,8 @@ pub fn measure(
         let (h, payload) = set.stamped(i);
         let r = p.process(&h, payload)?;
         if i >= 10 {
-            for (k, (_, idx)) in STAGES.iter().enumerate() {
-                per_stage[k].push(r.pose.latency_us[*idx]);
+            for (k, stage) in STAGES.iter().enumerate() {
+                per_stage[k].push(r.pose.latency_us[stage.code()]);
             }
             totals.push(r.pose.latency_us[NAV_STAGE_TOTAL]);
             let refine_us = r.pose.latency_us[NAV_STAGE_REFINE];
@@ -199,7 +201,8 @@ pub fn measure(
     let stages = STAGES
         .iter()
         .zip(per_stage.iter_mut())
-        .map(|((name, _), v)| {
+        .map(|(stage, v)| {
+            let name = stage.name();
             let Total {
                 p50_us,
                 p99_us,

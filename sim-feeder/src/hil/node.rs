@@ -171,8 +171,7 @@ pub(super) fn describe(h: &Option<NodeHealth>) -> String {
         None => "no health received from the node".into(),
         Some(h) => format!(
             "node's last health: mode {}, frames in {}, poses out {}, rejected {}, last seq {}",
-            crate::score::MODE_NAMES
-                .get(h.mode as usize)
+            nav_msgs::codes::Mode::from_code(h.mode)
                 .map_or_else(|| format!("{} (unknown)", h.mode), |m| m.to_string()),
             h.frames_in,
             h.poses_out,

@@ -94,8 +94,65 @@ pub fn string_macros() -> Vec<(&'static str, &'static str)> {
     ]
 }
 
+/// A C function naming the codes of one table (the same names the feeder writes).
+fn name_function(t: &mut String, func: &str, arg: &str, codes: &[(u64, &str)]) {
+    writeln!(t, "static inline const char *{func}({arg} code) {{").unwrap();
+    t.push_str("    switch (code) {\n");
+    for (code, name) in codes {
+        writeln!(t, "    case {code}: return \"{name}\";").unwrap();
+    }
+    t.push_str("    default: return \"unknown\";\n    }\n}\n");
+}
+
+/// One code table for the header: the C function, its argument type, the codes with their names.
+pub type CodeTable = (&'static str, &'static str, Vec<(u64, &'static str)>);
+
+/// The code tables of `nav_msgs::codes`.
+pub fn code_tables() -> Vec<CodeTable> {
+    use nav_msgs::codes::{Mode, RefineStatus, RejectReason, Stage};
+    vec![
+        (
+            "nav_mode_name",
+            "uint32_t",
+            Mode::ALL
+                .iter()
+                .map(|c| (u64::from(c.code()), c.name()))
+                .collect(),
+        ),
+        (
+            "nav_reject_name",
+            "uint32_t",
+            RejectReason::ALL
+                .iter()
+                .map(|c| (u64::from(c.code()), c.name()))
+                .collect(),
+        ),
+        (
+            "nav_refine_name",
+            "uint32_t",
+            RefineStatus::ALL
+                .iter()
+                .map(|c| (u64::from(c.code()), c.name()))
+                .collect(),
+        ),
+        (
+            "nav_stage_name",
+            "size_t",
+            Stage::ALL
+                .iter()
+                .map(|c| (c.code() as u64, c.name()))
+                .collect(),
+        ),
+    ]
+}
+
 fn trailer() -> String {
     let mut t = String::new();
+    t.push_str("/* Names of the codes (NAV_MODE_*, NAV_REJECT_*, NAV_REFINE_*, NAV_STAGE_*) as poses.csv, the\n * run MCAP and the HIL report write them, from the tables of nav_msgs::codes; \"unknown\" past\n * the known ones. */\n");
+    for (func, arg, codes) in code_tables() {
+        name_function(&mut t, func, arg, &codes);
+    }
+    t.push('\n');
     t.push_str("/* Service and iceoryx2 type names (string constants of nav-msgs). */\n");
     for (name, value) in string_macros() {
         writeln!(t, "#define {name} \"{value}\"").unwrap();
@@ -160,6 +217,24 @@ pub fn generate() -> anyhow::Result<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The header names every code of every table as the feeder does, and nothing else.
+    #[test]
+    fn the_header_names_every_code_from_the_tables() {
+        let h = trailer();
+        for (func, _, codes) in code_tables() {
+            let body = &h[h.find(&format!("*{func}(")).expect(func)..];
+            let body = &body[..body.find("default:").expect("a default")];
+            assert_eq!(body.matches("case ").count(), codes.len(), "{func}");
+            for (code, name) in codes {
+                assert!(
+                    body.contains(&format!("case {code}: return \"{name}\";")),
+                    "{func} {code}"
+                );
+            }
+        }
+        assert!(h.contains("case 7: return \"degenerate\";"));
+    }
 
     /// Field names of every `pub struct` in the nav-msgs source.
     fn source_fields() -> Vec<(String, Vec<String>)> {

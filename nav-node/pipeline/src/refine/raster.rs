@@ -55,13 +55,7 @@ impl Pinhole {
     }
 }
 
-/// Pixels of a grid of `to` pixels per pixel of a grid of `from` pixels along the same axis of
-/// the same field of view (pixel centres at integer coordinates, the first and last on the
-/// field's edges: DESIGN §4): (to − 1) / (from − 1), grids of fewer than two pixels taken as two.
-/// The one definition of the depth map's scale against the image's.
-pub fn grid_scale(to: usize, from: usize) -> f64 {
-    (to.max(2) as f64 - 1.0) / (from.max(2) as f64 - 1.0)
-}
+pub use nav_geometry::grid_scale;
 
 /// Twice the projected area, px², under which a face is left out (degenerate).
 const MIN_AREA: f64 = 1e-12;

@@ -4,7 +4,7 @@
 use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 
-use crate::score::{FrameRecord, MODE_NAMES, NEES_CHI2_6_95, errors, nees};
+use crate::score::{FrameRecord, NEES_CHI2_6_95, errors, nees};
 
 /// Font of the plots' captions and of their labels: the page shows a plot about its own size
 /// (900 px wide in a 1000 px page), so these are about the sizes on screen.
@@ -290,10 +290,10 @@ pub(super) fn mode_timeline(recs: &[FrameRecord]) -> Svg {
             .x_label_formatter(&seq_label)
             .y_labels(4)
             .y_label_formatter(&|v| {
-                MODE_NAMES
-                    .get(v.round() as usize)
-                    .copied()
-                    .unwrap_or("")
+                u32::try_from(v.round() as usize)
+                    .ok()
+                    .and_then(nav_msgs::codes::Mode::from_code)
+                    .map_or("", |m| m.name())
                     .to_string()
             })
             .draw()

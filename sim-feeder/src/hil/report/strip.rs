@@ -14,7 +14,7 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use crate::camera::Intrinsics;
 use crate::recording::Recording;
-use crate::score::{FrameRecord, MODE_NAMES, errors};
+use crate::score::{FrameRecord, errors};
 
 /// How many of the worst frames are shown.
 pub(super) const WORST: usize = 5;
@@ -109,7 +109,7 @@ pub(super) fn select(recs: &[FrameRecord]) -> (Vec<Pick>, usize) {
 }
 
 fn mode(m: u32) -> &'static str {
-    MODE_NAMES.get(m as usize).copied().unwrap_or("unknown")
+    nav_msgs::codes::Mode::name_of(m)
 }
 
 /// One frame's pixels for the strip (owned, so tests can make them without a recording).
