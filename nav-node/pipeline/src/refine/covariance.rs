@@ -38,7 +38,9 @@ pub(super) fn prior_information(c: &RefineConfig) -> Vector6<f64> {
 
 /// The covariance published with a refined pose: the inverse of the normal equations' `h` at the
 /// solution, times `covariance_scale`, with `covariance_floor_rot_deg` /
-/// `covariance_floor_t_m` added in quadrature on the diagonal; `None` when `h` is singular.
+/// `covariance_floor_t_m` added in quadrature on the diagonal; `None` when `h` is singular or the
+/// result is not finite and positive definite (a guidance filter inverts it: such a fit is not
+/// published as refined, [`super::RefineOutcome::Degenerate`]).
 pub(super) fn refined_covariance(c: &RefineConfig, h: &Matrix6<f64>) -> Option<[[f64; 6]; 6]> {
     let cov = h.try_inverse()?;
     let mut cov: Matrix6<f64> = cov * c.covariance_scale;
@@ -56,7 +58,8 @@ pub(super) fn refined_covariance(c: &RefineConfig, h: &Matrix6<f64>) -> Option<[
             *v = 0.5 * (cov[(i, j)] + cov[(j, i)]);
         }
     }
-    Some(out)
+    let finite = out.iter().flatten().all(|v| v.is_finite());
+    (finite && Matrix6::from_fn(|i, j| out[i][j]).cholesky().is_some()).then_some(out)
 }
 
 #[cfg(test)]
@@ -87,6 +90,27 @@ mod tests {
             }
         }
         assert!(refined_covariance(&c, &Matrix6::zeros()).is_none());
+    }
+
+    /// Normal equations that are not positive definite (an eigenvalue below zero) invert to a
+    /// matrix that is not a covariance: it is refused, not published.
+    #[test]
+    fn an_indefinite_inverse_is_not_published() {
+        let c = RefineConfig {
+            covariance_floor_rot_deg: 0.0,
+            covariance_floor_t_m: 0.0,
+            ..RefineConfig::default()
+        };
+        let mut h = Matrix6::from_diagonal_element(1e4);
+        assert!(refined_covariance(&c, &h).is_some());
+        h[(2, 2)] = -1e4;
+        assert!(
+            h.try_inverse().is_some(),
+            "invertible, but not positive definite"
+        );
+        assert!(refined_covariance(&c, &h).is_none());
+        h[(2, 2)] = f64::NAN;
+        assert!(refined_covariance(&c, &h).is_none());
     }
 
     #[test]
