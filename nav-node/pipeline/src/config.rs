@@ -127,6 +127,9 @@ pub struct TrackerConfig {
     pub max_recomputes: u32,
 }
 
+/// Core ids `[threads] pin_cores` may name: below the size of a CPU set (`CPU_SETSIZE`).
+pub const MAX_CORE_ID: usize = 1024;
+
 /// The most threads `[threads] matmul` may ask for.
 pub const MAX_MATMUL_THREADS: u32 = 16;
 
@@ -267,6 +270,15 @@ impl PipelineConfig {
                 "threads.pin_cores",
                 format!("{:?}", self.threads.pin_cores),
                 "lists at most 2 cores",
+            );
+        }
+        // a CPU set (cpu_set_t, what pinning hands the kernel) holds cores 0..1024: a larger id
+        // panicked inside CPU_SET when the node pinned itself
+        if self.threads.pin_cores.iter().any(|c| *c >= MAX_CORE_ID) {
+            return bad(
+                "threads.pin_cores",
+                format!("{:?}", self.threads.pin_cores),
+                "names a core id of 1024 or more: core ids must be below 1024 (a CPU set's size)",
             );
         }
         // the second backbone thread inherits the main thread's core when it has none of its

@@ -65,6 +65,25 @@ fn errors_name_the_file_key_and_value() {
     }
     let one = default_text().replace("pin_cores = []", "pin_cores = [2]");
     assert!(Config::parse(&one, p).is_ok());
+    // a core id past a CPU set's size (it panicked inside CPU_SET when the node pinned itself),
+    // as the first core or the second
+    for cores in ["[1024]", "[0, 1024]", "[5000, 1]"] {
+        let t = default_text()
+            .replace("pin_cores = []", &format!("pin_cores = {cores}"))
+            .replace("backbones = 1", "backbones = 2");
+        assert_eq!(
+            Config::parse(&t, p).unwrap_err().to_string(),
+            format!(
+                "config /etc/nav/x.toml: `threads.pin_cores` = {cores} names a core id of 1024 or \
+                 more: core ids must be below 1024 (a CPU set's size)"
+            ),
+            "{cores}"
+        );
+    }
+    let t = default_text()
+        .replace("pin_cores = []", "pin_cores = [1023, 0]")
+        .replace("backbones = 1", "backbones = 2");
+    assert!(Config::parse(&t, p).is_ok());
     let t = default_text().replace("contour_iterations = 3 ", "contour_iterations = 1000 ");
     assert_eq!(
         Config::parse(&t, p).unwrap_err().to_string(),
