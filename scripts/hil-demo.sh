@@ -6,7 +6,7 @@
 # (e.g. --max-e-q-deg 10 --min-valid-fraction 0.9).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# the build the tests share (scripts/build.sh): ./scripts/test.sh after this compiles nothing
-# but the overflow-checked run
+# the build the tests share (scripts/build.sh): ./scripts/test.sh after this compiles only its
+# overflow-checked run
 ./scripts/build.sh
 exec target/release/sim-feeder hil --scenario approach --seed 1 --out runs/demo "$@"

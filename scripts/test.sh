@@ -16,8 +16,10 @@ export NAV_REQUIRE_PYTHON=1
 # the pipeline, the recording reader and the node with overflow checks and debug assertions in
 # the workspace's code: what would wrap silently in the flight build panics here. Set for the
 # workspace's crates only, in the release profile, so the dependencies are the release build's
-# (a profile of its own would build every dependency a third time); the flight binary is not
-# changed (target/release/nav-node is the plain build again after the next cargo command).
+# (a profile of its own built every dependency a third time), but for the few whose features
+# these three packages alone unify otherwise (iceoryx2, foxglove, toml, tungstenite: about a
+# minute); the flight binary is not changed (target/release/nav-node is the plain build again
+# after the next cargo command).
 checked=()
 for p in nav-msgs nav-ipc nav-stats nav-pipeline nav-recording nav-node; do
   checked+=(--config "profile.release.package.$p.overflow-checks=true"

@@ -85,26 +85,6 @@ pub const TOPICS: [&str; 10] = [
     TOPIC_SCENE_TARGET,
 ];
 
-/// The name of a `NAV_MODE_*` code (`unknown` past the known ones).
-pub fn mode_name(mode: u32) -> &'static str {
-    codes::Mode::name_of(mode)
-}
-
-/// The name of a `NAV_REJECT_*` code (`unknown` past the known ones).
-pub fn reject_name(code: u32) -> &'static str {
-    codes::RejectReason::name_of(code)
-}
-
-/// The name of a `NAV_REFINE_*` code (`unknown` past the known ones).
-pub fn refine_name(code: u32) -> &'static str {
-    codes::RefineStatus::name_of(code)
-}
-
-/// The names of the kind of code `all` (the wire's tables, [`nav_msgs::codes`]).
-fn names<T: Copy>(all: &[T], name: fn(T) -> &'static str) -> Vec<&'static str> {
-    all.iter().map(|c| name(*c)).collect()
-}
-
 /// A code with its name.
 #[derive(Debug, Clone, Serialize)]
 pub struct Named {
@@ -173,18 +153,18 @@ impl PoseStatus {
         Self {
             seq: p.seq,
             t_ns: p.t_ns,
-            mode: mode_name(p.mode),
+            mode: codes::Mode::name_of(p.mode),
             valid: p.flags & NAV_POSE_FLAG_VALID != 0,
             refined: p.flags & NAV_POSE_FLAG_REFINED != 0,
             coasted: p.flags & NAV_POSE_FLAG_COASTED != 0,
             flags: p.flags,
             reject_reason: Named {
                 code: p.reject_reason,
-                name: reject_name(p.reject_reason),
+                name: codes::RejectReason::name_of(p.reject_reason),
             },
             refine_status: Named {
                 code: p.refine_status,
-                name: refine_name(p.refine_status),
+                name: codes::RefineStatus::name_of(p.refine_status),
             },
             recompute_count: p.recompute_count,
             consecutive_rejects: p.consecutive_rejects,
@@ -269,7 +249,7 @@ impl HealthStatus {
             .map(|(n, v)| (n.to_string(), json!(v)))
             .collect();
         Self {
-            mode: mode_name(h.mode),
+            mode: codes::Mode::name_of(h.mode),
             ready: h.flags & NAV_HEALTH_FLAG_READY != 0,
             input_stale: h.flags & NAV_HEALTH_FLAG_INPUT_STALE != 0,
             flags: h.flags,
@@ -325,7 +305,7 @@ pub fn pose_status_schema() -> Value {
         "properties": {
             "seq": {"type": "integer"},
             "t_ns": {"type": "integer", "description": "exposure time, ns"},
-            "mode": {"type": "string", "enum": names(codes::Mode::ALL, codes::Mode::name)},
+            "mode": {"type": "string", "enum": codes::Mode::NAMES},
             "valid": {"type": "boolean"},
             "refined": {"type": "boolean"},
             "coasted": {"type": "boolean"},
@@ -335,7 +315,7 @@ pub fn pose_status_schema() -> Value {
             "recompute_count": {"type": "integer"},
             "consecutive_rejects": {"type": "integer"},
             "age_ns": {"type": "integer"},
-            "latency_us": counts(&names(codes::Stage::ALL, codes::Stage::name)),
+            "latency_us": counts(codes::Stage::NAMES),
             "covariance_diag": numbers(6),
             "orth_residual": {"type": ["number", "null"]},
             "det_r": {"type": ["number", "null"]},
@@ -354,18 +334,18 @@ pub fn health_schema() -> Value {
         "description": "nav-node health (nav_msgs::NodeHealth)",
         "type": "object",
         "properties": {
-            "mode": {"type": "string", "enum": names(codes::Mode::ALL, codes::Mode::name)},
+            "mode": {"type": "string", "enum": codes::Mode::NAMES},
             "ready": {"type": "boolean"},
             "input_stale": {"type": "boolean"},
             "flags": int, "layout_version": int, "publish_time_ns": int, "uptime_ns": int,
             "frames_in": int, "poses_out": int, "frames_rejected": int,
-            "rejected_by_reason": counts(&names(codes::RejectReason::ALL, codes::RejectReason::name)[1..]),
+            "rejected_by_reason": counts(&codes::RejectReason::NAMES[1..]),
             "gate_rejects": int, "recomputes": int, "deadline_misses": int,
             "skipped_frames": int, "last_seq": int, "last_t_ns": int, "input_age_ns": int,
             "latency_p50_us": int, "latency_p99_us": int, "latency_max_us": int,
             "model_id": {"type": "string"},
             "refined": int,
-            "refine_failures_by_reason": counts(&names(codes::RefineStatus::ALL, codes::RefineStatus::name)[2..])
+            "refine_failures_by_reason": counts(&codes::RefineStatus::NAMES[2..])
         }
     })
 }
@@ -606,11 +586,6 @@ mod tests {
 
     #[test]
     fn names_cover_every_code_and_the_schemas_name_every_field() {
-        assert_eq!(reject_name(NAV_REJECT_GATE_MOTION), "gate_motion");
-        assert_eq!(reject_name(NAV_REJECT_IMAGE_BLANK), "image_blank");
-        assert_eq!(reject_name(99), "unknown");
-        assert_eq!(refine_name(NAV_REFINE_DEGENERATE), "degenerate");
-        assert_eq!(refine_name(NAV_REFINE_OK), "ok");
         assert_eq!(codes::Stage::name_of(NAV_STAGE_TOTAL), "total");
         assert_eq!(codes::Stage::name_of(NAV_STAGE_REFINE), "refine");
         let p = PoseEstimate {

@@ -597,8 +597,10 @@ pub fn read_poses_csv(path: &Path) -> Result<Vec<FrameRecord>, PosesError> {
         let mode = mode_s
             .parse::<codes::Mode>()
             .map_err(|_| {
-                let names: Vec<&str> = codes::Mode::ALL.iter().map(|m| m.name()).collect();
-                bad(line, format!("mode {mode_s:?} is not one of {names:?}"))
+                bad(
+                    line,
+                    format!("mode {mode_s:?} is not one of {:?}", codes::Mode::NAMES),
+                )
             })?
             .code();
         let mut covariance = [[0.0; 6]; 6];

@@ -1,4 +1,4 @@
-//! No module of the workspace's crates depends, through others, on itself: the modules of each
+//! No module of the product's crates depends, through others, on itself: the modules of each
 //! crate form a graph without circles, so that one can be read (and changed) without the ones
 //! that use it.
 //!
@@ -15,13 +15,15 @@ use std::path::{Path, PathBuf};
 
 type Module = Vec<String>;
 
-/// The crates' source folders, from the workspace root.
-const CRATES: [&str; 7] = [
+/// The source folders of the product's crates (the node's, the feeder's, the recording's; not
+/// the test, fuzz and header-generator crates), from the workspace root.
+const CRATES: [&str; 8] = [
     "nav-node/src",
     "nav-node/pipeline/src",
     "nav-node/ipc/src",
     "nav-node/msgs/src",
     "nav-node/stats/src",
+    "nav-node/geometry/src",
     "recording/src",
     "sim-feeder/src",
 ];
@@ -249,13 +251,7 @@ fn no_crate_of_the_workspace_has_a_circle_among_its_modules() {
     let mut found = Vec::new();
     for krate in CRATES {
         let g = graph(&workspace.join(krate));
-        assert!(
-            g.len() > 1
-                || krate.contains("msgs")
-                || krate.contains("ipc")
-                || krate.contains("stats"),
-            "{krate}: no modules found"
-        );
+        assert!(!g.is_empty(), "{krate}: no modules found");
         if let Some(c) = cycle(&g) {
             found.push(format!("{krate}: {}", show(&c)));
         }

@@ -34,6 +34,8 @@ macro_rules! codes {
         impl $name {
             /// Every code of the kind, in code order.
             pub const ALL: &'static [Self] = &[$(Self::$variant,)+];
+            /// Their names, in the same order.
+            pub const NAMES: &'static [&'static str] = &[$($text,)+];
             /// The kind of code, in words.
             pub const KIND: &'static str = $kind;
 
@@ -206,6 +208,8 @@ mod tests {
         assert_eq!(RefineStatus::ALL.len(), NAV_REFINE_REASON_SLOTS);
         assert_eq!(RejectReason::name_of(NAV_REJECT_GATE_MOTION), "gate_motion");
         assert_eq!(RefineStatus::name_of(99), "unknown");
+        assert_eq!(Mode::NAMES, ["ACQUIRING", "TRACKING", "COASTING", "LOST"]);
+        assert_eq!(RejectReason::NAMES.len(), RejectReason::ALL.len());
         assert_eq!(
             "DRIFTING".parse::<Mode>(),
             Err(UnknownName { kind: "mode" })

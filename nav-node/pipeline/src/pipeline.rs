@@ -37,7 +37,7 @@ pub use refinement::{ANCHOR_MAX_AGE_S, DISAGREEMENT_ITERATIONS};
 struct FrameWork {
     /// Recomputes from a fresh state tried.
     recompute_count: u32,
-    /// `NAV_REJECT_*` of a rejected estimate.
+    /// `NAV_REJECT_*` of a refused frame or a rejected estimate.
     reject_reason: u32,
     /// ‖RᵀR − I‖_F and det R of the first raw estimate.
     orth_residual: f64,
@@ -58,7 +58,6 @@ impl FrameWork {
         (seq, t_ns, model_id): (u64, u64, u64),
         o: &Outcome,
         extra: PoseFlags,
-        reason: u32,
         lat: [u32; NAV_STAGE_COUNT],
     ) -> PoseEstimate {
         let mut pose = PoseEstimate {
@@ -79,7 +78,7 @@ impl FrameWork {
             pose.depth_inliers = out.depth.inliers;
             pose.edge_inliers = out.edges.inliers;
         }
-        fill(&mut pose, o, extra, reason);
+        fill(&mut pose, o, extra, self.reject_reason);
         pose
     }
 }
@@ -344,8 +343,9 @@ impl Pipeline {
                 self.state.reset();
             }
             lat[NAV_STAGE_TOTAL] = us(t_start);
+            work.reject_reason = f.reason();
             return Ok(FrameResult {
-                pose: work.message(id, &o, PoseFlags::FRAME_REJECTED, f.reason(), lat),
+                pose: work.message(id, &o, PoseFlags::FRAME_REJECTED, lat),
                 fault: Some(f),
                 gate_reject: None,
             });
@@ -368,7 +368,7 @@ impl Pipeline {
         lat[NAV_STAGE_GATE] = us(t_gate).saturating_sub(lat[NAV_STAGE_REFINE]);
         lat[NAV_STAGE_TOTAL] = us(t_start);
         Ok(FrameResult {
-            pose: work.message(id, &outcome, PoseFlags::NONE, work.reject_reason, lat),
+            pose: work.message(id, &outcome, PoseFlags::NONE, lat),
             fault: None,
             gate_reject,
         })

@@ -343,5 +343,6 @@ impl Tracker {
         }
     }
 }
+
 #[cfg(test)]
 mod tests;

@@ -492,7 +492,7 @@ fn refinement_note(poses: &BTreeMap<u64, PoseEstimate>) -> Option<String> {
     // the names of run.mcap's status, as words ("ok" says "refined" here)
     let name = |code: u32| match code {
         NAV_REFINE_OK => "refined".to_owned(),
-        c => crate::foxglove_out::refine_name(c).replace('_', " "),
+        c => nav_msgs::codes::RefineStatus::name_of(c).replace('_', " "),
     };
     let mut parts: Vec<String> = (0u32..)
         .zip(by)

@@ -11,7 +11,9 @@
 use nalgebra::Vector3;
 
 use super::normal::{FaceSums, Normal, Robust, TermStats};
-use super::raster::{NO_FACE, Pinhole, Raster, grid_scale};
+use nav_geometry::grid_scale;
+
+use super::raster::{NO_FACE, Pinhole, Raster};
 use super::view::FrameView;
 
 /// A first translation step from the depth map alone: the shift that brings the centroid of

@@ -10,7 +10,8 @@
 //! image edge is where the depth map's last valid pixel along the normal gives way to the
 //! background, σ one depth pixel.
 
-use super::raster::grid_scale;
+use nav_geometry::grid_scale;
+
 use super::view::FrameView;
 
 /// Settings of the image term for one iteration.

@@ -61,9 +61,10 @@ use nalgebra::{Rotation3, Vector3, Vector6};
 
 use crate::config::RefineConfig;
 use model::TargetModel;
+use nav_geometry::grid_scale;
 use normal::FaceSums;
 use placement::Placement;
-use raster::{Pinhole, Raster, grid_scale};
+use raster::{Pinhole, Raster};
 
 pub use covariance::network_covariance;
 pub use edges::{EdgeFinder, EdgeSearch, GreySearch};

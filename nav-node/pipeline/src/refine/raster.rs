@@ -55,7 +55,7 @@ impl Pinhole {
     }
 }
 
-pub use nav_geometry::grid_scale;
+use nav_geometry::grid_scale;
 
 /// Twice the projected area, px², under which a face is left out (degenerate).
 const MIN_AREA: f64 = 1e-12;
@@ -344,5 +344,6 @@ enum Side {
 fn edge(a: (f64, f64), b: (f64, f64), q: (f64, f64)) -> f64 {
     (b.0 - a.0) * (q.1 - a.1) - (b.1 - a.1) * (q.0 - a.0)
 }
+
 #[cfg(test)]
 mod tests;

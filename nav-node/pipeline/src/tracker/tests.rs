@@ -158,3 +158,43 @@ fn an_anchor_is_carried_at_its_own_velocity_while_young_and_of_this_stream() {
     tr.accept(300 * MS, r1, t1);
     assert_eq!(tr.carry(&a, 400 * MS, 0.5), None);
 }
+
+/// The refinement's starts by mode: the acquisition's until a refined pose or TRACKING, a second
+/// start from the last refined pose only while tracking and while it is young, none after a reset
+/// command.
+#[test]
+fn the_refinement_starts_follow_the_mode_and_the_last_refined_pose() {
+    let (c, g) = cfg();
+    let mut tr = Tracker::new(c, g);
+    let (r, t) = (Rotation3::identity(), Vector3::new(0.0, 0.0, 2.0));
+    let none = RefineStarts {
+        acquire: true,
+        from_track: None,
+    };
+    assert_eq!(tr.refine_starts(0, 0.5), none);
+    // ACQUIRING, the network's pose published: still the acquisition's starts
+    let o = tr.accept_published(0, r, t, false);
+    assert!(!o.flags.contains(PoseFlags::REFINED));
+    assert_eq!(tr.refine_starts(100 * MS, 0.5), none);
+    // a refined pose while ACQUIRING: a plain refinement next, no second start yet
+    let o = tr.accept_published(100 * MS, r, t, true);
+    assert!(o.flags.contains(PoseFlags::REFINED) && o.mode == Mode::Tracking);
+    let s = tr.refine_starts(200 * MS, 0.5);
+    assert!(!s.acquire);
+    assert_eq!(
+        s.from_track,
+        Some((r, t)),
+        "tracking: the last refined pose"
+    );
+    // the network's pose published while tracking: the refined anchor stays, until it is old
+    tr.accept_published(200 * MS, r, t + Vector3::new(0.0, 0.0, 0.01), false);
+    assert_eq!(tr.refine_starts(300 * MS, 0.5).from_track, Some((r, t)));
+    assert_eq!(
+        tr.refine_starts(700 * MS, 0.5).from_track,
+        None,
+        "older than 0.5 s"
+    );
+    // the reset command forgets both
+    tr.reset();
+    assert_eq!(tr.refine_starts(800 * MS, 0.5), none);
+}
